@@ -19,7 +19,7 @@ DEFAULT_URL = "udpin:127.0.0.1:14550"
 EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_NO_VEHICLE, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 EXAMPLES = {
-    "sitl": "arcflight sitl --scenario circle --seed 3\n  arcflight sitl --scenario idle --realtime 1   # a world waiting for MAVSDK/MAVProxy",
+    "sitl": "arcflight sitl --scenario circle --seed 3\n  arcflight sitl --scenario idle --realtime 1   # a world waiting for MAVSDK/MAVProxy\n  arcflight sitl --scenario idle --scene board --manipulator   # fly the drilling by hand",
     "status": "arcflight status            # live, Ctrl-C to stop\n  arcflight status --once --json",
     "arm": "arcflight arm\n  arcflight arm --force",
     "disarm": "arcflight disarm",
@@ -30,6 +30,7 @@ EXAMPLES = {
     "param": "arcflight param list\n  arcflight param get FS_UPLINK_TO\n  arcflight param set FS_UPLINK_TO 0.8\n  arcflight param save p.json; arcflight param diff p.json",
     "log": "arcflight log list\n  arcflight log info runs/<run>/log.ulg\n  arcflight log plot runs/<run>",
     "teleop": "arcflight teleop --source keyboard",
+    "tool": "arcflight tool --arm 90          # manipulator out along +Y^b\n  arcflight tool --force 4         # press 4 N on the surface the tip touches\n  arcflight tool --force 0         # release (anyone may)",
 }
 
 
@@ -133,7 +134,10 @@ def cmd_sitl(args) -> int:
     if args.scenario == "idle":
         from .launcher import launch_idle
         ports = tuple(int(p) for p in args.gcs_ports.split(","))
-        return launch_idle(args.seed, args.out, args.gui, args.realtime or 1.0, args.duration, ports)
+        return launch_idle(args.seed, args.out, args.gui, args.realtime or 1.0, args.duration, ports,
+                           scene=args.scene, manipulator=args.manipulator)
+    if getattr(args, "scene", None) is not None or getattr(args, "manipulator", False):
+        raise CliError("--scene and --manipulator are for --scenario idle (an experiment has its own)")
     summary = launch(args.scenario, args.seed, args.duration, args.out, args.gui, args.realtime, quiet=args.json)
     _print(summary, args.json, title=f"{args.scenario}: summary")
     return EXIT_OK
@@ -142,8 +146,10 @@ def cmd_sitl(args) -> int:
 def cmd_status(args) -> int:
     v = Vehicle(args.url)
     state: dict = {}
-    types = ["HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED", "SYS_STATUS", "EXTENDED_SYS_STATE", "STATUSTEXT"]
+    types = ["HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED", "SYS_STATUS", "EXTENDED_SYS_STATE", "STATUSTEXT",
+             "NAMED_VALUE_FLOAT"]
     last_print = 0.0
+    t_start = time.monotonic()
     from pymavlink import mavutil
     try:
         while True:
@@ -164,7 +170,12 @@ def cmd_status(args) -> int:
                     state["landed_state"] = m.landed_state
                 elif k == "STATUSTEXT":
                     state["last_text"] = m.text
-            if time.monotonic() - last_print > 0.5 and "mode" in state:
+                elif k == "NAMED_VALUE_FLOAT" and m.name in STATUS_VALUES and math.isfinite(m.value):
+                    key, fmt = STATUS_VALUES[m.name]
+                    state[key] = fmt(m.value)
+            # the loop figures come at 1 Hz: a snapshot waits for them (a vehicle without them: 1.5 s)
+            complete = "saturated" in state or time.monotonic() - t_start > 1.5
+            if time.monotonic() - last_print > 0.5 and "mode" in state and (complete or not args.once):
                 last_print = time.monotonic()
                 if args.json:
                     print(json.dumps(state), flush=True)
@@ -174,6 +185,15 @@ def cmd_status(args) -> int:
                     return EXIT_OK
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
+
+
+#: the endpoint's NAMED_VALUE_FLOATs (ground/gcs/px4_persona.py NAMED_VALUES) as status shows them
+STATUS_VALUES = {
+    "FW_CYC_P50": ("fw_cycle_p50_us", round), "FW_CYC_P99": ("fw_cycle_p99_us", round),
+    "FW_CYC_MAX": ("fw_cycle_max_us", round), "FW_OVERRUN": ("fw_overruns", int),
+    "GND_CYC_US": ("ground_cycle_us", round), "ALLOC_SAT": ("saturated", bool),
+    "TOOL_ARM": ("tool_arm_deg", lambda x: round(x, 1)), "TOOL_F": ("tool_force_n", lambda x: round(x, 2)),
+}
 
 
 def _command(args, cmd: int, *params: float, what: str) -> int:
@@ -216,6 +236,39 @@ def cmd_land(args) -> int:
 
 def cmd_kill(args) -> int:
     return _command(args, 185, 1.0, what="kill")
+
+
+def tool_limits(v: Vehicle) -> tuple[float, float, float]:
+    """The vehicle's TOOL_ARM_MIN, TOOL_ARM_MAX (deg, the manipulator at actuator -1 / +1) and
+    TOOL_F_MAX (N, the force at actuator 2 = 1)."""
+    try:
+        return v.param_get("TOOL_ARM_MIN"), v.param_get("TOOL_ARM_MAX"), v.param_get("TOOL_F_MAX")
+    except CliError:
+        raise CliError("this vehicle reports no manipulator (TOOL_* parameters missing)", EXIT_REFUSED) from None
+
+
+def tool_actuators(limits, arm_deg: float | None, force_n: float | None) -> tuple[float, float]:
+    """Physical tool targets -> DO_SET_ACTUATOR's normalized actuators 1 and 2 (NaN = unchanged)."""
+    lo, hi, f_max = limits
+    arm = force = math.nan
+    if arm_deg is not None:
+        if not lo <= arm_deg <= hi:
+            raise CliError(f"arm angle {arm_deg:g} deg outside the manipulator's [{lo:g}, {hi:g}] deg")
+        arm = 2.0 * (arm_deg - lo) / (hi - lo) - 1.0
+    if force_n is not None:
+        if not 0.0 <= force_n <= f_max:
+            raise CliError(f"force {force_n:g} N outside [0, {f_max:g}] N (TOOL_F_MAX)")
+        force = force_n / f_max
+    return arm, force
+
+
+def cmd_tool(args) -> int:
+    if args.arm is None and args.force is None:
+        raise CliError("tool needs --arm DEG and/or --force N")
+    v = Vehicle(args.url)
+    arm, force = tool_actuators(tool_limits(v), args.arm, args.force)
+    v.conn.close()
+    return _command(args, 187, arm, force, math.nan, math.nan, math.nan, math.nan, 0.0, what="tool")
 
 
 def cmd_fly(args) -> int:
@@ -359,7 +412,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gui", action="store_true", help="PyBullet's window")
     p.add_argument("--realtime", type=float, default=0.0, help="real-time factor (0: lockstep, as fast as it goes)")
     p.add_argument("--gcs-ports", default="14550,14540", help="scenario idle: UDP ports for a GCS and an API client")
-    add("status", cmd_status, "live vehicle status: mode, armed, position, attitude, link").add_argument(
+    p.add_argument("--scene", choices=["open", "board", "shelf", "tunnel"],
+                   help="scenario idle: the world around the vehicle (default open)")
+    p.add_argument("--manipulator", action="store_true",
+                   help="scenario idle: the vehicle carries its 1-DOF arm (arcflight tool / DO_SET_ACTUATOR)")
+    add("status", cmd_status, "live vehicle status: mode, armed, position, attitude, link, loop timing, "
+        "saturation, tool").add_argument(
         "--once", action="store_true", help="print one snapshot and exit")
     add("arm", cmd_arm, "arm the vehicle (pre-arm checks apply)").add_argument("--force", action="store_true")
     add("disarm", cmd_disarm, "disarm the vehicle").add_argument("--force", action="store_true")
@@ -379,6 +437,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("log", cmd_log, "run logs: list, info, plot")
     p.add_argument("action", choices=["list", "info", "plot"])
     p.add_argument("path", nargs="?")
+    p = add("tool", cmd_tool, "the manipulator angle and the drilling force (4.5.3)")
+    p.add_argument("--arm", type=float, metavar="DEG", help="manipulator angle about +X^b (0 down, 90 along +Y^b)")
+    p.add_argument("--force", type=float, metavar="N", help="push along the tool, applied once it touches")
     add("teleop", cmd_teleop, "fly with a gamepad (keyboard fallback)").add_argument(
         "--source", default="auto", choices=["auto", "gamepad", "keyboard"])
     return ap

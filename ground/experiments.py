@@ -23,6 +23,7 @@ ARM_AT = 0.3          # s after the start
 TAKEOFF_AT = 0.8      # s: the trajectory's t = 0
 TAKEOFF_TIME = 3.0    # s
 LAND_TIME = 3.0       # s
+E_Y = np.array([0.0, 1.0, 0.0])
 Z_GROUND = 0.037      # m: the body origin's height standing on the ground (half the body box + 2 mm)
 
 
@@ -42,6 +43,11 @@ class Experiment:
 
     def setpoint(self, t: float):
         return self.trajectory.sample(max(0.0, t - TAKEOFF_AT))
+
+    def push(self, t: float, position, velocity) -> tuple[np.ndarray, float] | None:
+        """The scripted force as the position loop takes it: (Y^e, F) or None."""
+        f = self.force_y(t, position) if self.force_y is not None else None
+        return None if f is None else (E_Y, f)
 
 
 def _chain(start, main: Trajectory, end_pose) -> Chain:

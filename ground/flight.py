@@ -36,14 +36,18 @@ ADAPT_ABOVE = 0.08   # m above the ground before the position ARC adapts
 class GroundFlight:
     """One vehicle's position loop, its radio and its bus topics."""
 
-    def __init__(self, vehicle, gains, experiment, radio, session, gcs_ports: tuple[int, int] | None = None):
-        """``experiment``: an Experiment script, or None for the interactive scenario (a GCS flies)."""
+    def __init__(self, vehicle, gains, experiment, radio, session, gcs_ports: tuple[int, int] | None = None,
+                 with_manipulator: bool = False):
+        """``experiment``: an Experiment script, or None for the interactive scenario (a GCS flies;
+        ``with_manipulator``: the vehicle carries its arm, which the GCS then commands)."""
         self.v = vehicle
-        carries_arm = experiment is not None and experiment.with_manipulator and vehicle.manipulator is not None
+        wants_arm = experiment.with_manipulator if experiment is not None else with_manipulator
+        carries_arm = wants_arm and vehicle.manipulator is not None
         mass0 = vehicle.mass + (vehicle.manipulator.mass if carries_arm else 0.0)
         self.loop = PositionLoop(PositionArc.from_gains(gains, mass0=mass0), PitchFilter.from_gains(gains))
         self.link = VehicleLink(radio)
-        self.interactive = None if experiment is not None else Interactive(self.link, Z_GROUND, gcs_ports or (14550, 14540))
+        self.interactive = None if experiment is not None else Interactive(
+            self.link, Z_GROUND, gcs_ports or (14550, 14540), vehicle.manipulator if carries_arm else None)
         self.exp = experiment if experiment is not None else self.interactive
         self.session = session
         self.mocap: queue.Queue = queue.Queue()
@@ -83,10 +87,10 @@ class GroundFlight:
         if self.z_start is None:
             self.z_start = float(pose["position"][2])
         airborne = pose["position"][2] > self.z_start + ADAPT_ABOVE
-        force = self.exp.force_y(now, pose["position"]) if self.exp.force_y else None
+        push = self.exp.push(now, pose["position"], self.loop.vel)
         # no adaptation on the ground, nor while pushing on a surface (the contact force is no disturbance)
-        out = self.loop.step(t_cap, pose["position"], pose["quat"], sp, adapt_on=airborne and force is None,
-                             force_y=force)
+        out = self.loop.step(t_cap, pose["position"], pose["quat"], sp, adapt_on=airborne and push is None,
+                             push=push)
         manip = self.exp.manipulator(t_cap) if self.exp.manipulator else 0.0
         self.link.send_setpoint(out, manipulator=manip)
         self.link.heartbeat(now)
@@ -109,11 +113,16 @@ class GroundFlight:
             "cycle_max_us": v.cycle.get("max_us", 0.0), "overruns": v.cycle.get("overruns", 0),
             "saturated": int(v.saturated)}))
         while v.texts:
-            _, _, text = v.texts.popleft()
+            _, severity, text = v.texts.popleft()
             self._pubs["ground/events"].put(f"{now:.4f} firmware: {text}"[:topics.EVENT_MAX].encode())
+            if self.interactive is not None:
+                self.interactive.backend.relay(text, severity)   # to the GCS, as PX4 forwards its texts
         self.seq += 1
+        cycle_us = (time.perf_counter() - t0) * 1e6
+        if self.interactive is not None:
+            self.interactive.backend.ground_cycle_us = cycle_us
         self._pubs[topics.TIMING.topic].put(topics.TIMING.pack({
-            "t_ns": round(now * 1e9), "cycle_us": (time.perf_counter() - t0) * 1e6,
+            "t_ns": round(now * 1e9), "cycle_us": cycle_us,
             "mocap_age_ms": (now - t_cap) * 1e3, "late": self.late, "missing_mocap": self.missing}))
 
     def take_mocap(self, count: int | None, timeout: float) -> dict | None:
@@ -181,6 +190,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bus", default=bus.DEFAULT_ENDPOINT, help="Zenoh endpoint of the ground bus hub")
     ap.add_argument("--gcs-ports", default="14550,14540",
                     help="scenario idle: UDP ports the PX4-persona endpoint sends to (GCS, API client)")
+    ap.add_argument("--manipulator", action="store_true",
+                    help="scenario idle: the vehicle carries its 1-DOF arm (commanded with DO_SET_ACTUATOR)")
     args = ap.parse_args(argv)
     try:
         vehicle, gains = load_vehicle(args.vehicle), load_gains(args.gains)
@@ -191,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ParamError, ValueError, OSError, bus.BusError) as exc:
         print(f"ground: error: {exc}", file=sys.stderr)
         return 2
-    flight = GroundFlight(vehicle, gains, exp, radio, session, gcs_ports)
+    flight = GroundFlight(vehicle, gains, exp, radio, session, gcs_ports, with_manipulator=args.manipulator)
     try:
         if args.lockstep:
             return run_lockstep(flight, radio, args.lockstep)

@@ -4,15 +4,17 @@ The vehicle waits on the ground, disarmed.  Each ground cycle polls the endpoint
 (UDP 127.0.0.1:14550 for a GCS, :14540 for MAVSDK), updates the backend with the
 mocap state, and asks the guidance for the reference the position loop follows.
 A landing that has touched down disarms the vehicle, as PX4's land detector does.
+The operator's tool commands (manipulator angle, drilling force: ground/tool.py) come
+through the endpoint as well.
 """
 from __future__ import annotations
-
 
 import numpy as np
 
 from .gcs import GcsEndpoint, LinkConfig
 from .gcs.stack_backend import StackBackend
 from .guidance import Guidance, Phase
+from .tool import Tool
 from .trajectories import Setpoint
 from .vehicle_link import VehicleLink
 
@@ -20,15 +22,16 @@ from .vehicle_link import VehicleLink
 class Interactive:
     name = "idle"
     scene = "open"
-    with_manipulator = False
-    manipulator = None
-    force_y = None
     auto_arm = False
 
-    def __init__(self, link: VehicleLink, z_ground: float, gcs_ports: tuple[int, int] = (14550, 14540)):
+    def __init__(self, link: VehicleLink, z_ground: float, gcs_ports: tuple[int, int] = (14550, 14540),
+                 manipulator=None):
+        """``manipulator``: the vehicle file's manipulator when the vehicle carries it, else None."""
         self.link = link
+        self.with_manipulator = manipulator is not None
         self.guidance = Guidance(z_ground)
-        self.backend = StackBackend(self.guidance, link)
+        self.tool = Tool(manipulator)
+        self.backend = StackBackend(self.guidance, link, self.tool)
         self.endpoint = GcsEndpoint(self.backend, links=[LinkConfig("gcs", gcs_ports[0]),
                                                          LinkConfig("api", gcs_ports[1])])
         self._was_armed = False
@@ -48,8 +51,20 @@ class Interactive:
         if self.guidance.touched_down(now):
             self.link.disarm()
             self.guidance.disarmed()
+        if self.guidance.phase not in (Phase.HOLD, Phase.OFFBOARD):
+            self.tool.stop()                  # pushing only in hovering flight
+        self.tool.step(now)
         speed = float(np.linalg.norm(velocity))
         return self.guidance.step(now, position, speed)
+
+    def manipulator(self, t: float) -> float:
+        return self.tool.angle
+
+    def push(self, t: float, position, velocity) -> tuple[np.ndarray, float] | None:
+        out = self.tool.push(self.guidance.yaw, velocity)
+        while self.tool.events:
+            self.backend.relay(self.tool.events.pop(0))
+        return out
 
     def close(self) -> None:
         self.endpoint.close()

@@ -135,30 +135,36 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
 
 
 def launch_idle(seed: int = 1, out: Path | None = None, gui: bool = False, realtime: float = 1.0,
-                duration: float | None = None, gcs_ports: tuple[int, int] = (14550, 14540)) -> int:
+                duration: float | None = None, gcs_ports: tuple[int, int] = (14550, 14540),
+                scene: str | None = None, manipulator: bool = False) -> int:
     """A world where the vehicle sits on the ground, disarmed, waiting for a GCS or API client.
 
     Real time (standard tools keep wall-clock timeouts); the ground's PX4-persona endpoint
-    sends to 127.0.0.1 ``gcs_ports`` (QGroundControl/MAVProxy, MAVSDK).  Runs for
-    ``duration`` s (default an hour) or until Ctrl-C; every process is stopped on exit.
+    sends to 127.0.0.1 ``gcs_ports`` (QGroundControl/MAVProxy, MAVSDK).  ``scene`` (default
+    open) is the world around the origin; ``manipulator``: the vehicle carries its arm, which
+    the client commands with DO_SET_ACTUATOR.  Runs for ``duration`` s (default an hour) or
+    until Ctrl-C; every process is stopped on exit.
     """
+    scene = scene or "open"
+    arm = ["--manipulator"] if manipulator else []
     out = out or default_run_dir("idle")
     out.mkdir(parents=True, exist_ok=True)
     bus_ep = f"tcp/127.0.0.1:{free_port()}"
     run = Run(out)
     dur = 3600.0 if duration is None else duration
     try:
-        run.start("sitl", ["-m", "sitl", "--scene", "open", "--run", str(out), "--duration", str(dur),
+        run.start("sitl", ["-m", "sitl", "--scene", scene, "--run", str(out), "--duration", str(dur),
                            "--seed", str(seed), "--bus", bus_ep, "--realtime", str(realtime), "--wait",
-                           *(["--gui"] if gui else [])])
+                           *arm, *(["--gui"] if gui else [])])
         dev = run.wait_file(out / "sitl-devices.json", 60.0, "sitl")["devices"]
         run.start("logger", ["-m", "ground.logger", "--vehicle", "hquad", "--bus", bus_ep,
                              "--out", str(out / "log.ulg"), "--scenario", "idle", "--seed", str(seed)])
         run.start("firmware", ["-m", "firmware", "--fc", dev["fc"], "--radio", dev["radio-firmware"],
-                               "--actuators", dev["actuators"], "--params-file", str(out / "firmware-params.json")])
+                               "--actuators", dev["actuators"], "--params-file", str(out / "firmware-params.json"),
+                               *arm])
         run.start("ground", ["-m", "ground.flight", "--scenario", "idle", "--radio", dev["radio-ground"],
                              "--bus", bus_ep, "--duration", str(dur),
-                             "--gcs-ports", f"{gcs_ports[0]},{gcs_ports[1]}"])
+                             "--gcs-ports", f"{gcs_ports[0]},{gcs_ports[1]}", *arm])
         print(f"arcflight SITL (idle): vehicle on the ground, disarmed; MAVLink to udp 127.0.0.1:{gcs_ports[0]} "
               f"(GCS) and :{gcs_ports[1]} (MAVSDK udpin://127.0.0.1:{gcs_ports[1]}); run folder {out}; Ctrl-C stops",
               flush=True)

@@ -96,8 +96,11 @@ class PositionLoop:
         self.eta = np.zeros(3)
 
     def step(self, t: float, position: np.ndarray, quat: np.ndarray, sp: Setpoint,
-             adapt_on: bool = True, force_y: float | None = None) -> VehicleSetpoint:
-        """The setpoint for the mocap sample (t, position, quat) and the trajectory setpoint ``sp``."""
+             adapt_on: bool = True, push: tuple[np.ndarray, float] | None = None) -> VehicleSetpoint:
+        """The setpoint for the mocap sample (t, position, quat) and the trajectory setpoint ``sp``.
+
+        ``push`` = (d, F): along the unit vector d of {e} the virtual force is F instead of the
+        position law's (the drilling force of 4.5.3): mu <- mu + (F - mu.d) d."""
         dt = 1.0 / 120.0 if self.t_last is None or t <= self.t_last else t - self.t_last
         self.t_last = t
         pos, vel = self.velocity.update(t, position)
@@ -106,8 +109,9 @@ class PositionLoop:
         out = self.arc.step(pos, vel, r, sp.pos, sp.vel, sp.acc, dt, adapt_on=adapt_on)
         self.last_output = out
         mu = out.mu.copy()
-        if force_y is not None:
-            mu[1] = force_y
+        if push is not None:
+            d, force = push
+            mu += (force - float(mu @ d)) * d
         phi_d, psi_d = float(sp.roll[0]), float(sp.yaw[0])
         split = split_thrust(mu, phi_d, psi_d)
         theta_d, theta_d_dot, theta_d_ddot = self.pitch.step(split.theta_r, dt)

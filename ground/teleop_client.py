@@ -4,7 +4,10 @@ Arm/disarm/kill events become commands; the sticks move an offboard position tar
 (vertical velocity, yaw rate, horizontal nudges in the yaw-aligned frame) streamed at
 20 Hz as SET_POSITION_TARGET_LOCAL_NED, as PX4's offboard mode expects (streaming
 first, then the switch to OFFBOARD); the vehicle's independent roll goes as the roll of a
-SET_ATTITUDE_TARGET (docs/gcs.md).  The dead-man hold stops moving the target.
+SET_ATTITUDE_TARGET (docs/gcs.md); the manipulator angle and the drilling force as actuators
+1 and 2 of DO_SET_ACTUATOR, sent when they change (at most TOOL_PERIOD apart), normalized by
+the vehicle's TOOL_ARM_MIN/MAX and TOOL_F_MAX.  The dead-man hold stops moving the target
+and withdraws the force.
 Take off first (`arcflight takeoff`): the session switches to OFFBOARD once it has
 streamed for a second from an airborne position.
 """
@@ -16,11 +19,14 @@ import time
 
 from params import load_teleop, load_vehicle
 
-from .cli import EXIT_INTERRUPTED, EXIT_OK, CliError, Vehicle
+from .cli import EXIT_INTERRUPTED, EXIT_OK, CliError, Vehicle, tool_actuators, tool_limits
 
 TYPE_MASK_POSITION_YAW = 0b100111111000   # use x, y, z and yaw
 TYPE_MASK_ATTITUDE_ONLY = 0b01000111       # ignore body rates and thrust
 PERIOD = 0.05                              # s, 20 Hz
+TOOL_PERIOD = 0.2                          # s between tool commands while the stick moves them
+TOOL_ARM_STEP = math.radians(1.0)          # a smaller manipulator change is not sent
+TOOL_FORCE_STEP = 0.1                      # N
 
 
 class TeleopSession:
@@ -34,6 +40,10 @@ class TeleopSession:
         self.offboard = False
         self.streamed_since: float | None = None
         self.log: list[str] = []
+        self.tool_sent: tuple[float, float] | None = None    # (arm rad, force N) last accepted
+        self.tool_t = -math.inf
+        self.tool_range: tuple[float, float, float] | None = None   # the vehicle's TOOL_* params
+        self.has_tool = True                                 # until the vehicle says otherwise
 
     def step(self, raw) -> None:
         v = self.v
@@ -66,11 +76,51 @@ class TeleopSession:
             r = cmd.roll
             v.mav.set_attitude_target_send(0, v.sysid, v.compid, TYPE_MASK_ATTITUDE_ONLY,
                                            [math.cos(r / 2), math.sin(r / 2), 0.0, 0.0], 0, 0, 0, 0)
+        if self.offboard:
+            self._tool(now, cmd.manipulator, cmd.drill_force if cmd.drilling and not cmd.hold else 0.0)
         self.streamed_since = self.streamed_since if self.streamed_since is not None else now
         if not self.offboard and now - self.streamed_since > 1.0 and t[2] < -0.3:
             ok, reason = v.command(176, 1.0, 6.0, 0.0)   # DO_SET_MODE custom, PX4 main mode OFFBOARD
             self.offboard = ok
             self.log.append(f"offboard: {ok} {reason}")
+
+    def _tool(self, now: float, arm: float, force: float) -> None:
+        """The manipulator and force targets, when changed (a force release is sent at once)."""
+        if not self.has_tool:
+            return
+        last = self.tool_sent
+        if last is not None and abs(arm - last[0]) < TOOL_ARM_STEP and abs(force - last[1]) < TOOL_FORCE_STEP \
+                and not (force == 0.0 and last[1] > 0.0):
+            return
+        if now - self.tool_t < TOOL_PERIOD and not (force == 0.0 and last is not None and last[1] > 0.0):
+            return
+        self.tool_t = now
+        try:
+            if self.tool_range is None:      # first use: the vehicle's range, and where its arm is now
+                self.tool_range = tool_limits(self.v)
+                self.mapper.reset(self.mapper.roll_target, math.radians(self._arm_now()))
+                return
+            lo, hi, f_max = self.tool_range
+            a, f = tool_actuators(self.tool_range, min(hi, max(lo, math.degrees(arm))), min(force, f_max))
+        except CliError as exc:
+            self.has_tool = False
+            self.log.append(f"tool: off ({exc})")
+            return
+        ok, reason = self.v.command(187, a, f, math.nan, math.nan, math.nan, math.nan, 0.0)
+        if ok:
+            self.tool_sent = (arm, force)
+        else:
+            self.log.append(f"tool: {reason}")
+
+    def _arm_now(self, timeout: float = 2.0) -> float:
+        """The manipulator's angle (deg) from the vehicle's TOOL_ARM named value, requested now."""
+        self.v.command(512, 251.0)                        # REQUEST_MESSAGE NAMED_VALUE_FLOAT
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            m = self.v.conn.recv_match(type="NAMED_VALUE_FLOAT", blocking=True, timeout=0.2)
+            if m is not None and m.name == "TOOL_ARM" and math.isfinite(m.value):
+                return m.value
+        raise CliError("the vehicle does not report its manipulator angle (TOOL_ARM)")
 
 
 def run_teleop(url: str, source: str) -> int:

@@ -6,6 +6,7 @@ every command is the console script run as a subprocess, its output and exit cod
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 import time
@@ -38,7 +39,8 @@ def run(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
 def test_help_everywhere_with_examples():
     top = run("--help")
     assert top.returncode == 0 and "sitl" in top.stdout and "exit codes" in top.stdout
-    for cmd in ("sitl", "status", "arm", "disarm", "takeoff", "land", "kill", "fly", "param", "log", "teleop"):
+    for cmd in ("sitl", "status", "arm", "disarm", "takeoff", "land", "kill", "fly", "param", "log", "teleop",
+                "tool"):
         h = run(cmd, "--help")
         assert h.returncode == 0 and "examples:" in h.stdout, cmd
 
@@ -56,6 +58,14 @@ def test_arm_takeoff_land_disarm_through_the_endpoint(vehicle):
     r = run("status", "--url", url, "--once", "--json")
     state = json.loads(r.stdout.strip().splitlines()[-1])
     assert r.returncode == 0 and state["armed"] is True and state["position_ned_m"][2] < -1.0
+    assert state["saturated"] is False and state["tool_arm_deg"] == 90.0 and state["tool_force_n"] == 0.0
+    r = run("tool", "--arm", "45", "--force", "3", "--url", url)
+    assert r.returncode == 0 and "accepted" in r.stdout, r.stdout + r.stderr
+    assert math.degrees(fake.arm_angle) == pytest.approx(45.0) and fake.push_force == pytest.approx(3.0)
+    r = run("tool", "--force", "9", "--url", url)       # beyond TOOL_F_MAX (6 N): the CLI says so
+    assert r.returncode == 2 and "outside [0, 6] N" in r.stderr and "Traceback" not in r.stderr
+    r = run("tool", "--force", "0", "--url", url, "--json")
+    assert r.returncode == 0 and json.loads(r.stdout)["accepted"] and fake.push_force == 0.0
     assert run("land", "--url", url).returncode == 0
     deadline = time.monotonic() + 20.0
     while time.monotonic() < deadline and fake.status().landed_state != 1:
@@ -89,6 +99,18 @@ def test_params_list_get_set_save_diff(vehicle, tmp_path):
     saved.write_text(json.dumps(data))
     r = run("param", "diff", str(saved), "--url", url, "--json")
     assert r.returncode == 0 and "MPC_TKO_SPEED" in json.loads(r.stdout)
+
+
+def test_status_shows_loop_timing_and_saturation(vehicle):
+    from ground.gcs.backend import LoopTiming
+    fake, url = vehicle
+    fake.loops = LoopTiming(100.0, 281.0, 1204.0, 12, 212.0, True)
+    r = run("status", "--url", url, "--once")
+    line = r.stdout.strip().splitlines()[-1]
+    assert r.returncode == 0
+    for part in ("fw_cycle_p50_us=100", "fw_cycle_p99_us=281", "fw_cycle_max_us=1204", "fw_overruns=12",
+                 "ground_cycle_us=212", "saturated=True", "load_pct=3.0"):
+        assert part in line, (part, line)
 
 
 def test_log_list_on_an_empty_folder(tmp_path):

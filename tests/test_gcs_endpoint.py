@@ -536,3 +536,65 @@ def test_answers_whoever_talks_back():
     finally:
         c.close()
         ep.close()
+
+
+# ---------------------------------------------------------------------------- arcflight's tool channel and loop figures
+
+NAN = math.nan
+
+
+def test_set_actuator_moves_the_manipulator_and_the_force(world):
+    """DO_SET_ACTUATOR set 0: actuator 1 the manipulator over TOOL_ARM_MIN..MAX, 2 the force x TOOL_F_MAX;
+    NaN leaves a channel as it is; what is not mapped or out of range is refused with a reason."""
+    A, fake = world.a, world.fake
+    result, txt = world.ack(A, M.MAV_CMD_DO_SET_ACTUATOR, 0.5, NAN, NAN, NAN, NAN, NAN, 0)
+    assert result == M.MAV_RESULT_ACCEPTED, txt
+    assert math.degrees(fake.arm_angle) == pytest.approx(45.0)           # -90 + 0.75 x 180
+    result, txt = world.ack(A, M.MAV_CMD_DO_SET_ACTUATOR, NAN, 0.5, NAN, NAN, NAN, NAN, 0)
+    assert result == M.MAV_RESULT_DENIED and any("not flying" in t for t in txt)   # on the ground
+    fly(world, 1.0)
+    assert world.ack(A, M.MAV_CMD_DO_SET_ACTUATOR, NAN, 0.5, NAN, NAN, NAN, NAN, 0)[0] == M.MAV_RESULT_ACCEPTED
+    assert fake.push_force == pytest.approx(3.0) and math.degrees(fake.arm_angle) == pytest.approx(45.0)
+    refusals = [((2.0, NAN, NAN, NAN, NAN, NAN, 0), "outside [-1, 1]"),
+                ((NAN, -0.2, NAN, NAN, NAN, NAN, 0), "outside [0, 1]"),
+                ((NAN, NAN, 0.3, NAN, NAN, NAN, 0), "Actuator 3 not mapped"),
+                ((0.1, NAN, NAN, NAN, NAN, NAN, 1), "set 1 not mapped")]
+    for params, reason in refusals:
+        result, txt = world.ack(A, M.MAV_CMD_DO_SET_ACTUATOR, *params)
+        assert result == M.MAV_RESULT_DENIED and any(reason in t for t in txt), (params, txt)
+    assert fake.push_force == pytest.approx(3.0) and math.degrees(fake.arm_angle) == pytest.approx(45.0)
+    # another GCS may not move the tool of A's vehicle, but may release the force (a safety command)
+    B = world.b
+    result, txt = world.ack(B, M.MAV_CMD_DO_SET_ACTUATOR, -1.0, NAN, NAN, NAN, NAN, NAN, 0)
+    assert result == M.MAV_RESULT_DENIED and any("in control" in t for t in txt)
+    assert world.ack(B, M.MAV_CMD_DO_SET_ACTUATOR, NAN, 0.0, NAN, NAN, NAN, NAN, 0)[0] == M.MAV_RESULT_ACCEPTED
+    assert fake.push_force == 0.0
+
+
+def test_named_values_carry_loop_timing_saturation_and_tool(world):
+    """NAMED_VALUE_FLOAT at 1 Hz: the firmware's cycle figures, the ground's cycle, saturation, the tool;
+    SYS_STATUS.load is the firmware cycle's median share of its 1/300 s budget."""
+    from ground.gcs.backend import LoopTiming
+    world.fake.loops = LoopTiming(100.0, 250.0, 900.0, 7, 180.0, True)
+    world.a.drain()
+    world.run(2.05)
+    msgs = world.a.drain()
+    values = {}
+    for m in of_type(msgs, "NAMED_VALUE_FLOAT"):
+        values.setdefault(m.name, []).append(m.value)
+    assert len(values["FW_CYC_P50"]) in (2, 3)                          # 1 Hz over 2.05 s
+    assert {k: v[-1] for k, v in values.items()} == pytest.approx(
+        {"FW_CYC_P50": 100.0, "FW_CYC_P99": 250.0, "FW_CYC_MAX": 900.0, "FW_OVERRUN": 7.0, "GND_CYC_US": 180.0,
+         "ALLOC_SAT": 1.0, "TOOL_ARM": 90.0, "TOOL_F": 0.0})
+    assert of_type(msgs, "SYS_STATUS")[-1].load == 30                  # 100 us of 3333 us = 3.0 %
+
+
+def test_vehicle_texts_are_relayed_to_every_gcs(world):
+    """A backend's own messages (the firmware's STATUSTEXTs behind the ground) reach every link."""
+    pending = [(M.MAV_SEVERITY_CRITICAL, "Uplink lost: descending")]
+    world.fake.take_texts = lambda: [pending.pop()] if pending else []
+    world.a.drain(), world.b.drain()
+    world.step(3)
+    for client in (world.a, world.b):
+        msgs = of_type(client.drain(), "STATUSTEXT")
+        assert [(m.severity, m.text) for m in msgs] == [(M.MAV_SEVERITY_CRITICAL, "Uplink lost: descending")]

@@ -1,6 +1,7 @@
 """`arcflight teleop`'s session end to end against the PX4-persona endpoint (FakeBackend): scripted
-gamepad input arms the vehicle (A held), streams offboard setpoints, climbs with the left stick and
-rolls with the right trigger through the roll channel."""
+gamepad input arms the vehicle (A held), streams offboard setpoints, climbs with the left stick,
+rolls with the right trigger through the roll channel, and moves the manipulator (bumpers) and the
+drilling force (Y, then the right trigger) through DO_SET_ACTUATOR."""
 from __future__ import annotations
 
 import math
@@ -28,7 +29,7 @@ def test_gamepad_arms_climbs_and_rolls_the_vehicle():
         session = TeleopSession(vehicle, TeleopMapper(load_teleop("xbox"), vehicle=load_vehicle("hquad")))
         t = 0.0
 
-        def play(seconds: float, **raw) -> None:
+        def play(seconds: float, **raw) -> None:      # raw input for `seconds`, stepped in real time
             nonlocal t
             for _ in range(round(seconds / PERIOD)):
                 session.step(RawInput(t=t, source="gamepad", **raw))
@@ -49,6 +50,22 @@ def test_gamepad_arms_climbs_and_rolls_the_vehicle():
         wait_for(lambda: fake.status().position_ned[2] < z0 - 0.4, 5.0, "climb with the stick")
         play(1.0, rt=1.0)                                          # right trigger: roll right
         assert fake.roll_target > math.radians(10), fake.roll_target
+        play(1.5, buttons=frozenset())                             # trigger released: back to level
+
+        # manipulator: from its stow (90 deg) down with LB at 45 deg/s, then back up with RB
+        play(1.0, buttons=frozenset({"lb"}))
+        play(0.3)                                                  # the session sends the last change
+        assert abs(math.degrees(fake.arm_angle) - 45.0) < 5.0, math.degrees(fake.arm_angle)
+        play(1.2, buttons=frozenset({"rb"}))
+        play(0.3)
+        assert abs(math.degrees(fake.arm_angle) - 90.0) < 1.5, math.degrees(fake.arm_angle)
+        # drilling: Y enters drilling mode, RT at 40 % commands 0.4 x the teleop's 10 N = 4 N
+        play(0.1, buttons=frozenset({"y"}))
+        play(1.0, rt=0.4)
+        assert abs(fake.push_force - 4.0) < 0.5, fake.push_force
+        play(0.6, rt=0.0)                                          # let go: withdrawn at 10 N/s
+        assert fake.push_force == 0.0, fake.push_force
+        assert not any("tool:" in line for line in session.log), session.log
     finally:
         thread.stop()
         endpoint.close()

@@ -45,6 +45,25 @@ class Battery:
 
 
 @dataclass(frozen=True)
+class LoopTiming:
+    """The loops' health as `arcflight status` shows it (nan: not reported by this vehicle)."""
+    firmware_cycle_p50_us: float = math.nan    # the 300 Hz onboard cycle, over the last report window
+    firmware_cycle_p99_us: float = math.nan
+    firmware_cycle_max_us: float = math.nan
+    firmware_overruns: int = 0                 # cycles over the 1/300 s budget since boot
+    ground_cycle_us: float = math.nan          # the 120 Hz ground cycle, last one
+    saturated: bool = False                    # the allocation could not give the commanded wrench
+
+
+@dataclass(frozen=True)
+class ToolState:
+    """The manipulator and the drilling force (ground/tool.py)."""
+    arm_angle_rad: float                       # commanded joint angle, about +X^b
+    force_n: float                             # push applied now (0 when not pushing)
+    force_target_n: float
+
+
+@dataclass(frozen=True)
 class VehicleStatus:
     """One snapshot of the vehicle, in MAVLink's frames (see module docstring)."""
     time: float                        # s, the backend's clock
@@ -58,10 +77,18 @@ class VehicleStatus:
     rates_frd: Vec3
     battery: Battery
     health: Health
+    loops: LoopTiming = LoopTiming()
+    tool: ToolState | None = None      # None: the vehicle carries no manipulator
 
 
 class VehicleBackend(Protocol):
-    """What the endpoint needs from the vehicle (ground + firmware behind it)."""
+    """What the endpoint needs from the vehicle (ground + firmware behind it).
+
+    Optional, looked up by the persona when a client asks for them: ``set_roll(roll)`` (the
+    H-quad's independent roll), ``set_tool(arm, force)`` (DO_SET_ACTUATOR's normalized
+    values, None = unchanged: arm -1..1 over the manipulator's range, force 0..1 of the
+    vehicle's maximum push) and ``take_texts() -> list[(severity, text)]`` (the vehicle's
+    own messages for every GCS)."""
 
     def status(self) -> VehicleStatus: ...
     def arm(self, force: bool = False) -> tuple[bool, str]: ...
@@ -93,6 +120,9 @@ def _fake_params() -> dict[str, _Param]:
         "MPC_XY_CRUISE": _Param(1.0, 0.2, 5.0),
         "MPC_YAWRAUTO_MAX": _Param(90.0, 5.0, 360.0),  # deg/s
         "SDLOG_MODE": _Param(0, -1, 4),                # int param (the logger's mode)
+        "TOOL_F_MAX": _Param(6.0, 0.5, 10.0),          # N, the push at DO_SET_ACTUATOR force 1.0
+        "TOOL_ARM_MIN": _Param(-90.0, -90.0, -90.0),   # deg, the manipulator at actuator -1 (fixed)
+        "TOOL_ARM_MAX": _Param(90.0, 90.0, 90.0),      # deg, at +1
     }
 
 
@@ -108,6 +138,7 @@ class FakeBackend:
     battery: Battery = field(default_factory=lambda: Battery(16.2, 0.8, 4.0))
     params: dict = field(default_factory=_fake_params)
     roll_limit: float = math.radians(60.0)   # the H-quad's independent roll range
+    loops: LoopTiming = field(default_factory=LoopTiming)   # what the fake reports as its loops
 
     def __post_init__(self):
         self._lock = threading.RLock()
@@ -123,13 +154,16 @@ class FakeBackend:
         self._yaw_target: float | None = None
         self._setpoint: tuple[Vec3, float | None] | None = None
         self.roll_target = 0.0
+        self.arm_angle = math.radians(90.0)    # stowed along +Y^b, as the H-quad's
+        self.push_force = 0.0
 
     # ------------------------------------------------------------------ protocol
     def status(self) -> VehicleStatus:
         with self._lock:
             return VehicleStatus(self._t or 0.0, self._armed, int(self._mode[0]), int(self._mode[1]),
                                  self._landed, tuple(self._p), tuple(self._v), tuple(self._rpy),
-                                 self._rates, self.battery, self.health)
+                                 self._rates, self.battery, self.health, self.loops,
+                                 ToolState(self.arm_angle, self.push_force, self.push_force))
 
     def arm(self, force: bool = False) -> tuple[bool, str]:
         with self._lock:
@@ -201,6 +235,18 @@ class FakeBackend:
             if abs(roll) > self.roll_limit:
                 return False, f"Roll {math.degrees(roll):.0f} deg beyond the vehicle's {math.degrees(self.roll_limit):.0f} deg"
             self.roll_target = roll
+            return True, ""
+
+    def set_tool(self, arm: float | None, force: float | None) -> tuple[bool, str]:
+        """DO_SET_ACTUATOR's normalized manipulator (-1..1) and push force (0..1), kept as given."""
+        with self._lock:
+            if force is not None and force > 0.0 and self._landed == mavlink.MAV_LANDED_STATE_ON_GROUND:
+                return False, "Tool force denied: not flying"
+            if arm is not None:
+                lo, hi = self._param("TOOL_ARM_MIN"), self._param("TOOL_ARM_MAX")
+                self.arm_angle = math.radians(lo + 0.5 * (arm + 1.0) * (hi - lo))
+            if force is not None:
+                self.push_force = force * self._param("TOOL_F_MAX")
             return True, ""
 
     def list_params(self) -> dict[str, float | int]:

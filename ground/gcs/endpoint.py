@@ -158,7 +158,8 @@ class GcsEndpoint:
                 lk.next_due[msg_id] = due + period if now - due < period else now + period
                 if status is None:
                     status = self.persona.backend.status()
-                lk.send_bytes(lk.pack(self.persona.build(msg_id, now, status)), lk.destinations(now))
+                for m in self.persona.build(msg_id, now, status):
+                    lk.send_bytes(lk.pack(m), lk.destinations(now))
 
 
 class PollThread:

@@ -18,6 +18,10 @@ Pure logic, no sockets: :class:`Px4Persona` turns a received MAVLink message int
   its setpoints) from anyone else are DENIED with the owner's id.  Safety commands -- HOLD
   (AUTO_LOITER), LAND, disarm, kill, flight termination -- are accepted from anyone and make
   the sender the owner: that is how a second GCS takes the vehicle over.
+- arcflight's extensions, each on a standard message: the independent roll as the roll of
+  SET_ATTITUDE_TARGET in OFFBOARD; the manipulator and the drilling force as actuators 1 and 2
+  of MAV_CMD_DO_SET_ACTUATOR; the loops' timing and the allocation's saturation as
+  NAMED_VALUE_FLOATs (docs/gcs.md).
 """
 from __future__ import annotations
 
@@ -108,7 +112,21 @@ DEFAULT_RATES_HZ = {
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 10.0,
     M.MAVLINK_MSG_ID_ALTITUDE: 10.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 1.0,      # the set in NAMED_VALUES, all at once
 }
+
+#: NAMED_VALUE_FLOAT names (<= 10 chars) -> what of VehicleStatus they carry.
+NAMED_VALUES = {
+    "FW_CYC_P50": lambda st: st.loops.firmware_cycle_p50_us,     # us, the 300 Hz onboard cycle
+    "FW_CYC_P99": lambda st: st.loops.firmware_cycle_p99_us,
+    "FW_CYC_MAX": lambda st: st.loops.firmware_cycle_max_us,
+    "FW_OVERRUN": lambda st: float(st.loops.firmware_overruns),   # cycles over budget since boot
+    "GND_CYC_US": lambda st: st.loops.ground_cycle_us,            # us, the 120 Hz ground cycle
+    "ALLOC_SAT": lambda st: float(st.loops.saturated),            # 1: wrench not achievable
+    "TOOL_ARM": lambda st: math.degrees(st.tool.arm_angle_rad) if st.tool else math.nan,   # deg
+    "TOOL_F": lambda st: st.tool.force_n if st.tool else math.nan,                         # N
+}
+FIRMWARE_PERIOD_US = 1e6 / 300.0     # SYS_STATUS.load = the onboard cycle's median share of it
 MAX_STREAM_RATE_HZ = 100.0
 
 EARTH_RADIUS_M = 6371000.0     # PX4's CONSTANTS_RADIUS_OF_EARTH
@@ -257,6 +275,7 @@ class Px4Persona:
             M.MAV_CMD_NAV_LAND: self._cmd_land,
             M.MAV_CMD_DO_SET_MODE: self._cmd_set_mode,
             M.MAV_CMD_DO_FLIGHTTERMINATION: self._cmd_terminate,
+            M.MAV_CMD_DO_SET_ACTUATOR: self._cmd_set_actuator,
             M.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
             M.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_message_interval,
             M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._cmd_capabilities,
@@ -273,6 +292,7 @@ class Px4Persona:
             M.MAVLINK_MSG_ID_ALTITUDE: self._altitude,
             M.MAVLINK_MSG_ID_HOME_POSITION: self._home_position,
             M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._autopilot_version,
+            M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: self._named_values,
             300: lambda now, st: _ProtocolVersionMessage(),
         }
 
@@ -321,10 +341,12 @@ class Px4Persona:
     def tick(self, now: float) -> Reply:
         """Time-driven rules: offboard loss -> hold; ownership ends when disarmed."""
         self._clock(now)
+        take_texts = getattr(self.backend, "take_texts", None)
+        relayed = Reply(to_all=[self._statustext(sev, text) for sev, text in take_texts()] if take_texts else [])
         st = self.backend.status()
         if not st.armed:
             self.owner, self.failsafe = None, False
-            return Reply()
+            return relayed
         if (st.main_mode, st.sub_mode) == OFFBOARD and self.owner is not None:
             stream = self._streams.get(self.owner)
             silent = stream.silent_for(now) if stream else math.inf
@@ -335,17 +357,19 @@ class Px4Persona:
                 self.failsafe = True
                 text = "Offboard lost: holding" if ok else f"Offboard lost, hold failed: {reason}"
                 log.warning("offboard setpoints silent %.2fs > COM_OF_LOSS_T %.2fs: %s", silent, loss_t, text)
-                return Reply(to_all=[self._statustext(M.MAV_SEVERITY_CRITICAL, text), self._heartbeat(None, st)])
-        return Reply()
+                return relayed.extend(Reply(to_all=[self._statustext(M.MAV_SEVERITY_CRITICAL, text),
+                                                    self._heartbeat(None, st)]))
+        return relayed
 
     # ------------------------------------------------------------------ telemetry
     def can_build(self, msg_id: int) -> bool:
         return msg_id in self._builders
 
-    def build(self, msg_id: int, now: float, status: "VehicleStatus | None" = None):
-        """The message `msg_id` as the vehicle would send it now."""
+    def build(self, msg_id: int, now: float, status: "VehicleStatus | None" = None) -> list:
+        """The messages of `msg_id` as the vehicle would send them now (one, or a set of named values)."""
         self._clock(now)
-        return self._builders[msg_id](now, status if status is not None else self.backend.status())
+        out = self._builders[msg_id](now, status if status is not None else self.backend.status())
+        return out if isinstance(out, list) else [out]
 
     def _clock(self, now: float) -> None:
         if self._t0 is None:
@@ -391,7 +415,14 @@ class Px4Persona:
         mv = int(b.voltage_v * 1000) if math.isfinite(b.voltage_v) else 0xFFFF
         ca = int(b.current_a * 100) if math.isfinite(b.current_a) else -1
         pct = int(round(b.remaining * 100)) if math.isfinite(b.remaining) else -1
-        return M.MAVLink_sys_status_message(present, present, healthy, 0, mv, ca, pct, 0, 0, 0, 0, 0, 0)
+        p50 = st.loops.firmware_cycle_p50_us
+        load = min(1000, round(1000 * p50 / FIRMWARE_PERIOD_US)) if math.isfinite(p50) else 0
+        return M.MAVLink_sys_status_message(present, present, healthy, load, mv, ca, pct, 0, 0, 0, 0, 0, 0)
+
+    def _named_values(self, now, st) -> list:
+        boot = self._boot_ms(now)
+        return [M.MAVLink_named_value_float_message(boot, name.encode(), float(get(st)))
+                for name, get in NAMED_VALUES.items()]
 
     def _extended_sys_state(self, now, st):
         return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, st.landed_state)
@@ -516,6 +547,31 @@ class Px4Persona:
         return (M.MAV_RESULT_ACCEPTED, "", Reply(to_all=[self._statustext(M.MAV_SEVERITY_EMERGENCY,
                                                                           "Flight termination active")]))
 
+    def _cmd_set_actuator(self, src, p, frame, now):
+        """MAV_CMD_DO_SET_ACTUATOR as PX4 reads it: p1..p6 normalized -1..1 (NaN: unchanged), p7 the
+        index of the set of six.  arcflight maps set 0: actuator 1 = the manipulator (-1..1 over its
+        angle range), actuator 2 = the drilling force (0..1 of the vehicle's maximum push).  Setting
+        the force to 0 is a safety command (anyone may); the rest are flight commands."""
+        if not math.isfinite(p[6]) or round(p[6]) != 0:
+            return M.MAV_RESULT_DENIED, f"Actuator set {p[6]:g} not mapped (only 0)", Reply()
+        for i, x in enumerate(p[2:6], start=3):
+            if not math.isnan(x):
+                return M.MAV_RESULT_DENIED, f"Actuator {i} not mapped (1 arm, 2 force)", Reply()
+        arm, force = (None if math.isnan(x) else x for x in p[:2])
+        if arm is not None and not -1.0 <= arm <= 1.0:
+            return M.MAV_RESULT_DENIED, f"Arm {arm:g} outside [-1, 1]", Reply()
+        if force is not None and not 0.0 <= force <= 1.0:
+            return M.MAV_RESULT_DENIED, f"Tool force {force:g} outside [0, 1]", Reply()
+        if arm is None and force is None:
+            return M.MAV_RESULT_ACCEPTED, "", Reply()
+        denied = self._authorize(src, safety=arm is None and force == 0.0)
+        if denied:
+            return M.MAV_RESULT_DENIED, f"Actuators {denied}", Reply()
+        set_tool = getattr(self.backend, "set_tool", None)
+        if set_tool is None:
+            return M.MAV_RESULT_UNSUPPORTED, "No actuators on this vehicle", Reply()
+        return self._backend_result(src, *set_tool(arm, force))
+
     def _cmd_set_mode(self, src, p, frame, now):
         return self._set_mode(src, int(p[0]), int(p[1]), int(p[2]), now)
 
@@ -546,13 +602,13 @@ class Px4Persona:
         msg_id = int(p[0])
         if msg_id not in self._builders:
             return M.MAV_RESULT_UNSUPPORTED, f"Cannot send message {msg_id}", Reply()
-        return M.MAV_RESULT_ACCEPTED, "", Reply(to_sender=[self.build(msg_id, now)])
+        return M.MAV_RESULT_ACCEPTED, "", Reply(to_sender=self.build(msg_id, now))
 
     def _cmd_capabilities(self, src, p, frame, now):
-        return M.MAV_RESULT_ACCEPTED, "", Reply(to_sender=[self.build(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, now)])
+        return M.MAV_RESULT_ACCEPTED, "", Reply(to_sender=self.build(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, now))
 
     def _cmd_protocol_version(self, src, p, frame, now):
-        return M.MAV_RESULT_ACCEPTED, "", Reply(to_sender=[self.build(300, now)])
+        return M.MAV_RESULT_ACCEPTED, "", Reply(to_sender=self.build(300, now))
 
     def _cmd_message_interval(self, src, p, frame, now):
         msg_id, interval_us = int(p[0]), p[1]

@@ -5,7 +5,8 @@ Implements :class:`ground.gcs.backend.VehicleBackend` for the ground flight prog
 velocity, attitude) and the firmware's telemetry (armed, texts); arming, disarming
 and kill go to the firmware as MAVLink commands on the radio; take-off, hold, land
 and offboard steer :class:`ground.guidance.Guidance`, whose reference the position
-loop follows.  Frames: NED/FRD at this boundary, the seed's NWU/FLU inside.
+loop follows; the manipulator and the drilling force go to :class:`ground.tool.Tool`.
+Frames: NED/FRD at this boundary, the seed's NWU/FLU inside.
 
 The radio is asynchronous and the ground loop must not block on it (in SITL lockstep
 the bytes move only between ticks), so commands that go to the firmware are answered
@@ -15,6 +16,7 @@ refusal comes back as the firmware's STATUSTEXT, relayed to the GCS).
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -22,8 +24,9 @@ from pymavlink.dialects.v20 import common as mavlink
 from firmware.frames import euler_flip_yz, flip_yz
 
 from ..guidance import Guidance, Phase
+from ..tool import Tool
 from ..vehicle_link import VehicleLink
-from .backend import Battery, Health, VehicleStatus
+from .backend import Battery, Health, LoopTiming, ToolState, VehicleStatus
 from .px4_persona import AUTO_LAND, AUTO_LOITER, AUTO_TAKEOFF, OFFBOARD, mode_name
 
 _PHASE_MODE = {Phase.ON_GROUND: AUTO_LOITER, Phase.HOLD: AUTO_LOITER, Phase.TAKEOFF: AUTO_TAKEOFF,
@@ -41,12 +44,16 @@ class _GroundParam:
     value: float
     lo: float
     hi: float
+    writable: bool = True
 
 
 class StackBackend:
-    def __init__(self, guidance: Guidance, link: VehicleLink):
+    def __init__(self, guidance: Guidance, link: VehicleLink, tool: Tool):
         self.g = guidance
         self.link = link
+        self.tool = tool
+        self.ground_cycle_us = math.nan          # set by the flight loop after each cycle
+        self._texts: deque = deque(maxlen=50)    # (severity, text) for every GCS
         self.t = 0.0
         self.position = (0.0, 0.0, 0.0)          # NWU, from mocap
         self.velocity = (0.0, 0.0, 0.0)
@@ -58,7 +65,12 @@ class StackBackend:
             "MPC_LAND_SPEED": _GroundParam(guidance.limits["descent"], 0.1, 1.0),
             "MPC_XY_VEL_MAX": _GroundParam(guidance.limits["horizontal"], 0.1, 2.0),
             "MPC_XY_CRUISE": _GroundParam(guidance.limits["horizontal"], 0.1, 2.0),
+            "TOOL_F_MAX": _GroundParam(tool.force_max, 0.5, 10.0),     # N at DO_SET_ACTUATOR force 1
         }
+        if tool.m is not None:   # the manipulator's angles at actuator -1 / +1 (the vehicle file's)
+            lo, hi = tool.angle_range()
+            self.params["TOOL_ARM_MIN"] = _GroundParam(math.degrees(lo), -180.0, 180.0, writable=False)
+            self.params["TOOL_ARM_MAX"] = _GroundParam(math.degrees(hi), -180.0, 180.0, writable=False)
         self._offboard_target = None
 
     # ------------------------------------------------------------------ from the flight loop
@@ -79,7 +91,12 @@ class StackBackend:
             position_ned=tuple(flip_yz(self.position)), velocity_ned=tuple(flip_yz(self.velocity)),
             attitude_rpy=tuple(euler_flip_yz(self.eta)), rates_frd=tuple(flip_yz(self.omega)),
             battery=Battery(16.0), health=Health(gyro_ok=fc_fresh, accel_ok=fc_fresh, mag_ok=True,
-                                                 local_position_ok=fresh, prearm_ok=fc_fresh and fresh))
+                                                 local_position_ok=fresh, prearm_ok=fc_fresh and fresh),
+            loops=LoopTiming(v.cycle.get("p50_us", math.nan), v.cycle.get("p99_us", math.nan),
+                             v.cycle.get("max_us", math.nan), int(v.cycle.get("overruns", 0)),
+                             self.ground_cycle_us, v.saturated),
+            tool=(ToolState(self.tool.angle, self.tool.force, self.tool.force_target)
+                  if self.tool.m is not None else None))
 
     def arm(self, force: bool = False) -> tuple[bool, str]:
         if self.link.view.armed:
@@ -138,6 +155,26 @@ class StackBackend:
         """The independent roll of this vehicle (FRD roll = the seed's phi)."""
         return self.g.set_roll(roll)
 
+    def set_tool(self, arm: float | None, force: float | None) -> tuple[bool, str]:
+        """DO_SET_ACTUATOR's normalized values: arm -1..1 over the joint range, force 0..1 of TOOL_F_MAX."""
+        if arm is not None:
+            lo, hi = self.tool.angle_range()
+            ok, reason = self.tool.set_angle(lo + 0.5 * (arm + 1.0) * (hi - lo))
+            if not ok:
+                return ok, reason
+        if force is not None:
+            return self.tool.set_force(force * self.tool.force_max, self.g.phase in (Phase.HOLD, Phase.OFFBOARD))
+        return True, ""
+
+    def relay(self, text: str, severity: int = mavlink.MAV_SEVERITY_WARNING) -> None:
+        """A text of the vehicle's (the firmware's, the tool guard's) for every GCS."""
+        self._texts.append((severity, text))
+
+    def take_texts(self) -> list[tuple[int, str]]:
+        out = list(self._texts)
+        self._texts.clear()
+        return out
+
     def list_params(self) -> dict:
         out = {n: p.value for n, p in self.params.items()}
         out.update(self.link.view.params)
@@ -153,6 +190,8 @@ class StackBackend:
     def set_param(self, name: str, value):
         p = self.params.get(name)
         if p is not None:
+            if not p.writable:
+                return False, f"{name} is read-only", p.value
             if not (math.isfinite(value) and p.lo <= value <= p.hi):
                 return False, f"{name} {value:g} outside [{p.lo:g}, {p.hi:g}]", p.value
             p.value = float(value)
@@ -168,3 +207,4 @@ class StackBackend:
         lim["climb"] = self.params["MPC_TKO_SPEED"].value
         lim["descent"] = self.params["MPC_LAND_SPEED"].value
         lim["horizontal"] = self.params["MPC_XY_VEL_MAX"].value
+        self.tool.force_max = self.params["TOOL_F_MAX"].value

@@ -196,6 +196,10 @@ class TeleopMapper:
         self._force_level = 0.0
         self.reset(roll, manipulator)
 
+    @property
+    def roll_target(self) -> float:
+        return self._roll
+
     def reset(self, roll: float, manipulator: float) -> None:
         """Set the roll and manipulator targets (clamped to their ranges)."""
         lim = self.p.limits.roll_limit
