@@ -238,11 +238,11 @@ def cmd_kill(args) -> int:
     return _command(args, 185, 1.0, what="kill")
 
 
-def tool_limits(v: Vehicle) -> tuple[float, float, float]:
+def tool_limits(v: Vehicle, timeout: float = 3.0) -> tuple[float, float, float]:
     """The vehicle's TOOL_ARM_MIN, TOOL_ARM_MAX (deg, the manipulator at actuator -1 / +1) and
     TOOL_F_MAX (N, the force at actuator 2 = 1)."""
     try:
-        return v.param_get("TOOL_ARM_MIN"), v.param_get("TOOL_ARM_MAX"), v.param_get("TOOL_F_MAX")
+        return tuple(v.param_get(n, timeout) for n in ("TOOL_ARM_MIN", "TOOL_ARM_MAX", "TOOL_F_MAX"))
     except CliError:
         raise CliError("this vehicle reports no manipulator (TOOL_* parameters missing)", EXIT_REFUSED) from None
 

@@ -42,8 +42,7 @@ class TeleopSession:
         self.log: list[str] = []
         self.tool_sent: tuple[float, float] | None = None    # (arm rad, force N) last accepted
         self.tool_t = -math.inf
-        self.tool_range: tuple[float, float, float] | None = None   # the vehicle's TOOL_* params
-        self.has_tool = True                                 # until the vehicle says otherwise
+        self.tool_range = self._probe_tool()                 # None: the vehicle carries no manipulator
 
     def step(self, raw) -> None:
         v = self.v
@@ -86,7 +85,7 @@ class TeleopSession:
 
     def _tool(self, now: float, arm: float, force: float) -> None:
         """The manipulator and force targets, when changed (a force release is sent at once)."""
-        if not self.has_tool:
+        if self.tool_range is None:
             return
         last = self.tool_sent
         if last is not None and abs(arm - last[0]) < TOOL_ARM_STEP and abs(force - last[1]) < TOOL_FORCE_STEP \
@@ -95,32 +94,31 @@ class TeleopSession:
         if now - self.tool_t < TOOL_PERIOD and not (force == 0.0 and last is not None and last[1] > 0.0):
             return
         self.tool_t = now
-        try:
-            if self.tool_range is None:      # first use: the vehicle's range, and where its arm is now
-                self.tool_range = tool_limits(self.v)
-                self.mapper.reset(self.mapper.roll_target, math.radians(self._arm_now()))
-                return
-            lo, hi, f_max = self.tool_range
-            a, f = tool_actuators(self.tool_range, min(hi, max(lo, math.degrees(arm))), min(force, f_max))
-        except CliError as exc:
-            self.has_tool = False
-            self.log.append(f"tool: off ({exc})")
-            return
+        lo, hi, f_max = self.tool_range
+        a, f = tool_actuators(self.tool_range, min(hi, max(lo, math.degrees(arm))), min(force, f_max))
         ok, reason = self.v.command(187, a, f, math.nan, math.nan, math.nan, math.nan, 0.0)
         if ok:
             self.tool_sent = (arm, force)
         else:
             self.log.append(f"tool: {reason}")
 
-    def _arm_now(self, timeout: float = 2.0) -> float:
-        """The manipulator's angle (deg) from the vehicle's TOOL_ARM named value, requested now."""
+    def _probe_tool(self, timeout: float = 2.0) -> tuple[float, float, float] | None:
+        """Before flying (it blocks): the vehicle's tool range (TOOL_* parameters) and where its
+        manipulator is now (the TOOL_ARM named value), so that the bumpers start from there."""
+        try:
+            limits = tool_limits(self.v, timeout=1.0)
+        except CliError as exc:
+            self.log.append(f"tool: off ({exc})")
+            return None
         self.v.command(512, 251.0)                        # REQUEST_MESSAGE NAMED_VALUE_FLOAT
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             m = self.v.conn.recv_match(type="NAMED_VALUE_FLOAT", blocking=True, timeout=0.2)
             if m is not None and m.name == "TOOL_ARM" and math.isfinite(m.value):
-                return m.value
-        raise CliError("the vehicle does not report its manipulator angle (TOOL_ARM)")
+                self.mapper.reset(self.mapper.roll_target, math.radians(m.value))
+                return limits
+        self.log.append("tool: off (the vehicle does not report its manipulator angle, TOOL_ARM)")
+        return None
 
 
 def run_teleop(url: str, source: str) -> int:

@@ -6,6 +6,7 @@ reads and sets a parameter, arms, takes off to 1 m, follows two offboard setpoin
 """
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -109,3 +110,67 @@ def test_mavproxy_sees_arms_and_reads_params_of_the_stack(stack, tmp_path):
         mp.expect(r"DISARMED", 15.0)
     finally:
         mp.stop()
+
+
+def test_teleop_flies_the_stack(stack):
+    """`arcflight teleop`'s session with scripted gamepad input on the GCS port: A held arms, the left
+    stick climbs in offboard, the right trigger rolls the real vehicle through the roll channel (the
+    H-quad's independent roll, measured by motion capture), the left trigger brings it back level."""
+    from ground.cli import Vehicle
+    from ground.teleop import RawInput, TeleopMapper
+    from ground.teleop_client import PERIOD, TeleopSession
+    from params import load_teleop, load_vehicle
+    _, _, gcs = stack
+    vehicle = Vehicle(f"udpin:127.0.0.1:{gcs}", timeout=30.0)
+    session = TeleopSession(vehicle, TeleopMapper(load_teleop("xbox"), vehicle=load_vehicle("hquad")))
+    t = 0.0
+    latest: dict = {}
+
+    def play(seconds: float, **raw) -> None:         # raw input for `seconds`, stepped in real time
+        nonlocal t
+        for _ in range(round(seconds / PERIOD)):
+            session.step(RawInput(t=t, source="gamepad", **raw))
+            t += PERIOD
+            time.sleep(PERIOD)
+
+    def newest(kind: str):
+        """The newest message of `kind`: everything queued is read first (old telemetry waits in the socket)."""
+        fresh = None
+        while (m := vehicle.conn.recv_match(blocking=False)) is not None:
+            latest[m.get_type()] = m
+            fresh = m if m.get_type() == kind else fresh
+        return fresh or vehicle.conn.recv_match(type=kind, blocking=True, timeout=2.0) or latest.get(kind)
+
+    try:
+        play(1.3, buttons=frozenset({"a"}))           # A held 1 s arms
+        deadline = time.monotonic() + 5.0             # the firmware's heartbeat says so within ~1 s
+        while not newest("HEARTBEAT").base_mode & 128:
+            assert time.monotonic() < deadline, session.log
+        ok, reason = vehicle.command(22, *[math.nan] * 7)    # take off to MIS_TAKEOFF_ALT (1 m)
+        assert ok, reason
+        deadline = time.monotonic() + 30.0
+        while newest("LOCAL_POSITION_NED").z > -0.95:
+            assert time.monotonic() < deadline, "take-off"
+        time.sleep(3.0)
+        session.target = None                         # start from the hover
+        play(1.5)                                     # stream, then OFFBOARD
+        assert session.offboard, session.log
+        z0 = newest("LOCAL_POSITION_NED").z
+        play(1.0, ly=1.0)                             # left stick up: climb 0.5 m/s for 1 s
+        play(3.0)
+        climb = z0 - newest("LOCAL_POSITION_NED").z
+        assert 0.35 < climb < 0.65, climb
+        play(1.0, rt=1.0)                             # right trigger: roll right at 30 deg/s for 1 s
+        play(3.0)
+        roll = math.degrees(newest("ATTITUDE").roll)
+        assert abs(roll - 30.0) < 3.0, roll           # the vehicle rolled, not just its target
+        play(1.0, lt=1.0)                             # left trigger: back to level
+        play(3.0)
+        assert abs(math.degrees(newest("ATTITUDE").roll)) < 3.0
+        ok, reason = vehicle.command(21)              # land; the ground disarms on touch-down
+        assert ok, reason
+        deadline = time.monotonic() + 40.0
+        while newest("HEARTBEAT").base_mode & 128:
+            assert time.monotonic() < deadline, "landed and disarmed"
+    finally:
+        vehicle.conn.close()
