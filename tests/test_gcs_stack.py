@@ -112,6 +112,22 @@ def test_mavproxy_sees_arms_and_reads_params_of_the_stack(stack, tmp_path):
         mp.stop()
 
 
+def test_status_reports_the_stacks_loops(stack):
+    """`arcflight status` on the GCS port shows the firmware's cycle timing (downlinked over the radio),
+    the ground's cycle and the allocation's saturation flag."""
+    import json
+    _, _, gcs = stack
+    r = subprocess.run([sys.executable, "-m", "ground", "status", "--url", f"udpin:127.0.0.1:{gcs}", "--once",
+                        "--json"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    state = json.loads(r.stdout.strip().splitlines()[-1])
+    assert 10 < state["fw_cycle_p50_us"] <= state["fw_cycle_p99_us"] <= state["fw_cycle_max_us"], state
+    assert state["fw_cycle_p50_us"] < 3333                 # inside the 300 Hz budget
+    assert 10 < state["ground_cycle_us"] < 8333, state      # inside the 120 Hz budget
+    assert state["saturated"] is False and state["armed"] is False
+    assert 0 < state["load_pct"] < 100
+
+
 def test_teleop_flies_the_stack(stack):
     """`arcflight teleop`'s session with scripted gamepad input on the GCS port: A held arms, the left
     stick climbs in offboard, the right trigger rolls the real vehicle through the roll channel (the
