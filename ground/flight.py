@@ -45,6 +45,7 @@ class GroundFlight:
         carries_arm = wants_arm and vehicle.manipulator is not None
         mass0 = vehicle.mass + (vehicle.manipulator.mass if carries_arm else 0.0)
         self.loop = PositionLoop(PositionArc.from_gains(gains, mass0=mass0), PitchFilter.from_gains(gains))
+        self.theta_H0 = self.loop.arc.theta_hat
         self.link = VehicleLink(radio)
         self.interactive = None if experiment is not None else Interactive(
             self.link, Z_GROUND, gcs_ports or (14550, 14540), vehicle.manipulator if carries_arm else None)
@@ -87,6 +88,11 @@ class GroundFlight:
         if self.z_start is None:
             self.z_start = float(pose["position"][2])
         airborne = pose["position"][2] > self.z_start + ADAPT_ABOVE
+        if self.interactive is not None and not self.link.view.armed:
+            # disarmed (on the ground, or falling after a kill): nothing to learn without thrust, and
+            # the next flight starts from the initial estimate, as PX4 resets its integrators on arming
+            self.loop.arc.reset(self.theta_H0)
+            airborne = False
         push = self.exp.push(now, pose["position"], self.loop.vel)
         # no adaptation on the ground, nor while pushing on a surface (the contact force is no disturbance)
         out = self.loop.step(t_cap, pose["position"], pose["quat"], sp, adapt_on=airborne and push is None,

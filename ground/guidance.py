@@ -81,6 +81,7 @@ class Guidance:
         self.target = np.array([self.p[0], self.p[1], self.z_ground - 0.05])   # press gently onto the ground
         self.roll_target = 0.0
         self.phase = Phase.LAND
+        self._landed_since = None        # touch-down is timed from this landing, not an earlier one
         return True, ""
 
     def offboard(self, target, yaw: float | None) -> tuple[bool, str]:
@@ -106,6 +107,7 @@ class Guidance:
         self.phase = Phase.ON_GROUND
         self.v[:] = 0.0
         self.roll = self.roll_target = 0.0
+        self._landed_since = None
 
     # ------------------------------------------------------------------ per cycle
     def step(self, t: float, position, speed: float) -> Setpoint:

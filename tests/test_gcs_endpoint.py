@@ -428,7 +428,7 @@ def test_offboard_rejects_bad_setpoints(world):
     fly(world, 1.5)
     start_offboard(world, A, target=(0.0, 0.0, -1.5))
     A.drain()
-    bad = [(dict(frame=M.MAV_FRAME_BODY_NED), "BODY_NED"), (dict(frame=M.MAV_FRAME_LOCAL_ENU), "LOCAL_ENU"),
+    bad = [(dict(frame=M.MAV_FRAME_GLOBAL), "GLOBAL"), (dict(frame=M.MAV_FRAME_LOCAL_ENU), "LOCAL_ENU"),
            (dict(mask=0b0000_1101_1100_0111), "position required")]
     for kw, reason in bad:
         world.run(1.0, stream=lambda: (A.setpoint(0.0, 0.0, -1.5), A.setpoint(5.0, 5.0, -2.5, **kw)))
@@ -438,6 +438,24 @@ def test_offboard_rejects_bad_setpoints(world):
     assert any("outside" in t for t in texts(A.drain()))
     st = world.fake.status()
     assert world.mode() == OFFBOARD and math.dist(st.position_ned, (0.0, 0.0, -1.5)) < 0.05
+
+
+def test_offboard_takes_px4s_four_frames(world):
+    """LOCAL_NED and BODY_NED are absolute positions; the OFFSET frames start from where the vehicle
+    is, BODY_OFFSET_NED along its yaw (x forward, y right)."""
+    A = world.a
+    fly(world, 1.5)
+    start_offboard(world, A, target=(0.0, 0.0, -1.5))
+    world.run(2.0, stream=lambda: A.setpoint(1.0, 0.0, -1.5, yaw=math.pi / 2, frame=M.MAV_FRAME_BODY_NED))
+    st = world.fake.status()
+    assert math.dist(st.position_ned, (1.0, 0.0, -1.5)) < 0.05 and st.attitude_rpy[2] == pytest.approx(math.pi / 2, abs=0.02)
+    A.setpoint(0.0, 0.5, 0.0, yaw=math.pi / 2, frame=M.MAV_FRAME_LOCAL_OFFSET_NED)       # once: 0.5 m east of here
+    world.run(2.0, stream=lambda: A.setpoint(1.0, 0.5, -1.5, yaw=math.pi / 2))
+    assert math.dist(world.fake.status().position_ned, (1.0, 0.5, -1.5)) < 0.05
+    A.setpoint(0.4, 0.0, -0.2, yaw=math.pi / 2, frame=M.MAV_FRAME_BODY_OFFSET_NED)     # 0.4 m forward = east
+    world.step()
+    p = world.fake.status().position_ned
+    assert world.fake._setpoint[0] == pytest.approx((p[0], p[1] + 0.4, p[2] - 0.2), abs=0.01)   # the target given
 
 
 def test_offboard_loss_falls_back_to_hold(world):

@@ -85,29 +85,54 @@ def test_mavsdk_flies_the_stack(stack):
     wait_for(lambda: tel.landed_state() == LandedState.ON_GROUND and not tel.armed(), 40.0, "landed and disarmed")
 
 
-def test_mavproxy_sees_arms_and_reads_params_of_the_stack(stack, tmp_path):
-    """MAVProxy on the GCS port (after MAVSDK's flight the vehicle is back on the ground, disarmed)."""
+def test_mavproxy_flies_the_stack(stack, tmp_path):
+    """MAVProxy on the GCS port (after MAVSDK's flight the vehicle is back on the ground, disarmed):
+    parameters, arm, take-off (PX4's AUTO_TAKEOFF), an offboard setpoint streamed with `repeat`
+    (MAVProxy's `position` is BODY_NED, absolute for positions), the stream's loss -> hold, land,
+    auto-disarm.  The position is read back from MAVProxy's own `status LOCAL_POSITION_NED`."""
+    import re
     from tests.test_gcs_mavproxy import MAVPROXY, MavProxy
     if not MAVPROXY.exists():
         pytest.skip("MAVProxy not installed")
     _, _, gcs = stack
     mp = MavProxy(gcs, tmp_path)
+
+    def position() -> tuple[float, float, float]:
+        mp.send("status LOCAL_POSITION_NED")
+        line = mp.expect(r"LOCAL_POSITION_NED \{", 5.0)
+        return tuple(float(re.search(rf"\b{k} : (-?[\d.e+-]+)", line).group(1)) for k in ("x", "y", "z"))
+
     try:
         mp.expect(r"Detected vehicle 1:1", 60.0)
         mp.expect(r"Received \d+ parameters", 60.0)
         mp.send("param show FS_UPLINK_TO")
         assert float(mp.expect(r"FS_UPLINK_TO\s+[\d.]").split()[-1]) == pytest.approx(0.5)
-        for attempt in range(3):      # the firmware may still be settling after MAVSDK's landing
-            mp.send("arm throttle")
-            mp.expect(r"COMPONENT_ARM_DISARM: ACCEPTED", 15.0)
-            try:
-                mp.expect(r"\bARMED", 15.0)
-                break
-            except AssertionError:
-                if attempt == 2:
-                    raise
-        mp.send("disarm")
-        mp.expect(r"DISARMED", 15.0)
+        mp.send("arm throttle")                             # the second flight of this vehicle
+        mp.expect(r"COMPONENT_ARM_DISARM: ACCEPTED", 15.0)
+        mp.expect(r"\bARMED", 15.0)
+        mp.send("long DO_SET_MODE 1 4 2")                   # AUTO_TAKEOFF to MIS_TAKEOFF_ALT (1 m)
+        mp.expect(r"DO_SET_MODE: ACCEPTED", 10.0)
+        mp.expect(r"Mode LOITER", 30.0)                     # take-off done: hold
+        x, y, z = position()
+        assert abs(z + 1.0 - 0.037) < 0.1, (x, y, z)
+        mp.send("repeat add 0.1 position 0.4 -0.2 -1.1")    # 10 Hz stream, then the OFFBOARD switch
+        time.sleep(1.0)
+        mp.send("long DO_SET_MODE 1 6 0")
+        mp.expect(r"Mode OFFBOARD", 10.0)
+        deadline = time.monotonic() + 20.0
+        while math.dist(position(), (0.4, -0.2, -1.1)) > 0.05:
+            assert time.monotonic() < deadline, f"offboard setpoint not reached: {position()}"
+            time.sleep(0.5)
+        mp.send("repeat clean")                             # the stream stops: COM_OF_LOSS_T -> hold
+        mp.expect(r"Offboard lost: holding", 10.0)
+        mp.expect(r"Mode LOITER", 10.0)
+        assert math.dist(position(), (0.4, -0.2, -1.1)) < 0.1
+        mp.send("long NAV_LAND")
+        mp.expect(r"NAV_LAND: ACCEPTED", 10.0)
+        t_land = time.monotonic()
+        mp.expect(r"DISARMED", 40.0)                        # touched down: the ground disarms
+        assert position()[2] > -0.1
+        assert time.monotonic() - t_land > 2.5              # descended (0.4 m/s from 1.1 m), did not drop
     finally:
         mp.stop()
 

@@ -128,6 +128,9 @@ NAMED_VALUES = {
 }
 FIRMWARE_PERIOD_US = 1e6 / 300.0     # SYS_STATUS.load = the onboard cycle's median share of it
 MAX_STREAM_RATE_HZ = 100.0
+#: SET_POSITION_TARGET_LOCAL_NED frames PX4's offboard takes (positions)
+SETPOINT_FRAMES = (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED, M.MAV_FRAME_BODY_NED,
+                   M.MAV_FRAME_BODY_OFFSET_NED)
 
 EARTH_RADIUS_M = 6371000.0     # PX4's CONSTANTS_RADIUS_OF_EARTH
 _FLIGHT_COMMANDS_SAFE = "HOLD, LAND, disarm or kill take over"
@@ -626,22 +629,32 @@ class Px4Persona:
 
     # ------------------------------------------------------------------ offboard setpoints
     def _setpoint(self, msg, now) -> Reply:
+        """SET_POSITION_TARGET_LOCAL_NED in PX4's four frames, made absolute local NED: LOCAL_NED and
+        BODY_NED (the same for positions, as the MAVLink spec says), LOCAL_OFFSET_NED (from the
+        vehicle's position now), BODY_OFFSET_NED (from it, x forward / y right along the current yaw).
+        Yaw is absolute in every frame."""
         src = _source(msg)
         frame = msg.coordinate_frame
-        if frame != M.MAV_FRAME_LOCAL_NED:
+        if frame not in SETPOINT_FRAMES:
             name = M.enums["MAV_FRAME"][frame].name[10:] if frame in M.enums["MAV_FRAME"] else str(frame)
             return self._refuse_setpoint(src, now, "frame", f"Setpoint frame {name} ignored: use LOCAL_NED")
         if msg.type_mask & 0b111:
             return self._refuse_setpoint(src, now, "mask", "Setpoint ignored: position required")
-        pos = (msg.x, msg.y, msg.z)
         yaw = None if msg.type_mask & M.POSITION_TARGET_TYPEMASK_YAW_IGNORE else msg.yaw
-        if not _finite(*pos) or (yaw is not None and not math.isfinite(yaw)):
+        if not _finite(msg.x, msg.y, msg.z) or (yaw is not None and not math.isfinite(yaw)):
             return self._refuse_setpoint(src, now, "nan", "Setpoint ignored: not finite")
-        hi = self.config.takeoff_alt_range_m[1]
-        if not -hi <= msg.z <= 0.0:
-            return self._refuse_setpoint(src, now, "alt", f"Setpoint alt {-msg.z:.2f}m outside [0, {hi:g}]m")
-        self._streams.setdefault(src, OffboardStream(self.config.offboard_min_rate_hz)).add(now, pos, yaw)
         st = self.backend.status()
+        pos = (msg.x, msg.y, msg.z)
+        if frame in (M.MAV_FRAME_LOCAL_OFFSET_NED, M.MAV_FRAME_BODY_OFFSET_NED):
+            dx, dy = pos[:2]
+            if frame == M.MAV_FRAME_BODY_OFFSET_NED:
+                c, s_ = math.cos(st.attitude_rpy[2]), math.sin(st.attitude_rpy[2])
+                dx, dy = c * dx - s_ * dy, s_ * dx + c * dy
+            pos = (st.position_ned[0] + dx, st.position_ned[1] + dy, st.position_ned[2] + pos[2])
+        hi = self.config.takeoff_alt_range_m[1]
+        if not -hi <= pos[2] <= 0.0:
+            return self._refuse_setpoint(src, now, "alt", f"Setpoint alt {-pos[2]:.2f}m outside [0, {hi:g}]m")
+        self._streams.setdefault(src, OffboardStream(self.config.offboard_min_rate_hz)).add(now, pos, yaw)
         if (st.main_mode, st.sub_mode) == OFFBOARD:
             if src != self.owner:
                 return self._refuse_setpoint(src, now, "owner", f"Setpoints {self._authorize(src, False)}")
