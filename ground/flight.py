@@ -13,6 +13,7 @@ never crashed on).  Everything the loop knows goes on the ground bus
 from __future__ import annotations
 
 import argparse
+import logging
 import queue
 import sys
 import time
@@ -123,6 +124,8 @@ class GroundFlight:
             self._pubs["ground/events"].put(f"{now:.4f} firmware: {text}"[:topics.EVENT_MAX].encode())
             if self.interactive is not None:
                 self.interactive.backend.relay(text, severity)   # to the GCS, as PX4 forwards its texts
+        for text in self.interactive.take_events() if self.interactive is not None else ():
+            self._pubs["ground/events"].put(f"{now:.4f} {text}"[:topics.EVENT_MAX].encode())
         self.seq += 1
         cycle_us = (time.perf_counter() - t0) * 1e6
         if self.interactive is not None:
@@ -199,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--manipulator", action="store_true",
                     help="scenario idle: the vehicle carries its 1-DOF arm (commanded with DO_SET_ACTUATOR)")
     args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")   # to the run's ground.log
     try:
         vehicle, gains = load_vehicle(args.vehicle), load_gains(args.gains)
         exp = None if args.scenario == "idle" else build(args.scenario, args.duration)

@@ -9,6 +9,8 @@ through the endpoint as well.
 """
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from .gcs import GcsEndpoint, LinkConfig
@@ -17,6 +19,18 @@ from .guidance import Guidance, Phase
 from .tool import Tool
 from .trajectories import Setpoint
 from .vehicle_link import VehicleLink
+
+
+class _Refusals(logging.Handler):
+    """The ground's warnings (the endpoint's refusals, offboard loss, termination; the tool guard)
+    kept for the run's log."""
+
+    def __init__(self):
+        super().__init__(logging.INFO)
+        self.lines: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.lines.append(f"{record.name}: {record.getMessage()}")
 
 
 class Interactive:
@@ -34,6 +48,8 @@ class Interactive:
         self.backend = StackBackend(self.guidance, link, self.tool)
         self.endpoint = GcsEndpoint(self.backend, links=[LinkConfig("gcs", gcs_ports[0]),
                                                          LinkConfig("api", gcs_ports[1])])
+        self.refusals = _Refusals()
+        logging.getLogger("ground").addHandler(self.refusals)
         self._was_armed = False
         self._params_requested = False
 
@@ -66,5 +82,11 @@ class Interactive:
             self.backend.relay(self.tool.events.pop(0))
         return out
 
+    def take_events(self) -> list[str]:
+        """What the endpoint logged since the last call (the ground puts it on ground/events)."""
+        out, self.refusals.lines = self.refusals.lines, []
+        return out
+
     def close(self) -> None:
+        logging.getLogger("ground").removeHandler(self.refusals)
         self.endpoint.close()

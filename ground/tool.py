@@ -19,9 +19,12 @@ its unchanged reference, i.e. the vehicle returns to where it was.
 """
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
+
+log = logging.getLogger("ground.tool")
 
 
 class Tool:
@@ -92,6 +95,7 @@ class Tool:
         if float(np.dot(d, velocity)) > self.guard_speed:
             self.stop()
             self.events.append("Tool force dropped: no contact")
+            log.warning("push dropped: %.2f m/s along the tool, nothing to push on", float(np.dot(d, velocity)))
             return None
         return d, self.force
 

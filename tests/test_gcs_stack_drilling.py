@@ -22,7 +22,7 @@ import pytest
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
-from mavsdk.plugins.action.action import Action  # noqa: E402
+from mavsdk.plugins.action.action import Action, ActionError  # noqa: E402
 from mavsdk.plugins.offboard.offboard import Offboard, PositionNedYaw  # noqa: E402
 from mavsdk.plugins.param.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
@@ -85,6 +85,8 @@ def test_mavsdk_drills_the_board_with_the_stack(tmp_path):
         tel, action, param, offboard = Telemetry(system), Action(system), Param(system), Offboard(system)
         wait_for(lambda: tel.health_all_ok(), 30.0, "health all ok")
         f_max = param.get_param_float("TOOL_F_MAX")
+        with pytest.raises(ActionError):                   # bad input: refused with a reason, logged
+            action.set_actuator(3, 0.5)
         assert (param.get_param_float("TOOL_ARM_MIN"), param.get_param_float("TOOL_ARM_MAX")) == (-90.0, 90.0)
 
         param.set_param_float("MIS_TAKEOFF_ALT", z_body - Z_GROUND)
@@ -146,7 +148,11 @@ def test_mavsdk_drills_the_board_with_the_stack(tmp_path):
     pressing = force[force > 0.75 * FORCE_N]
     assert len(pressing) >= 4 * 120, f"{len(pressing) / 120:.1f} s pressing above 3 N"     # >= 4 s at 120 Hz
     assert float(np.median(pressing)) == pytest.approx(FORCE_N, abs=0.3)
-    truth = ULog(str(out / "log.ulg"), ["vehicle_truth"]).get_dataset("vehicle_truth").data
+    ulog = ULog(str(out / "log.ulg"), ["vehicle_truth"])
+    events = [m.message for m in ulog.logged_messages]
+    assert any("ground.gcs: refused command 187" in e and "Actuator 3 not mapped" in e for e in events), events
+    assert any("ground.tool: push dropped" in e for e in events), events
+    truth = ulog.get_dataset("vehicle_truth").data
     angle = np.degrees(truth["manipulator_angle"])
     print(f"pressing {len(pressing) / 120:.1f} s, median {np.median(pressing):.3f} N, p5/p95 "
           f"{np.percentile(pressing, 5):.2f}/{np.percentile(pressing, 95):.2f} N; arm min {angle.min():.2f} deg, "
