@@ -150,6 +150,7 @@ def cmd_status(args) -> int:
              "NAMED_VALUE_FLOAT"]
     last_print = 0.0
     t_start = time.monotonic()
+    named: set[str] = set()
     from pymavlink import mavutil
     try:
         while True:
@@ -170,11 +171,13 @@ def cmd_status(args) -> int:
                     state["landed_state"] = m.landed_state
                 elif k == "STATUSTEXT":
                     state["last_text"] = m.text
-                elif k == "NAMED_VALUE_FLOAT" and m.name in STATUS_VALUES and math.isfinite(m.value):
-                    key, fmt = STATUS_VALUES[m.name]
-                    state[key] = fmt(m.value)
+                elif k == "NAMED_VALUE_FLOAT" and m.name in STATUS_VALUES:
+                    named.add(m.name)
+                    if math.isfinite(m.value):       # NaN: not reported by this vehicle
+                        key, fmt = STATUS_VALUES[m.name]
+                        state[key] = fmt(m.value)
             # the loop figures come at 1 Hz: a snapshot waits for them (a vehicle without them: 1.5 s)
-            complete = "saturated" in state or time.monotonic() - t_start > 1.5
+            complete = named == set(STATUS_VALUES) or time.monotonic() - t_start > 1.5
             if time.monotonic() - last_print > 0.5 and "mode" in state and (complete or not args.once):
                 last_print = time.monotonic()
                 if args.json:
@@ -193,6 +196,7 @@ STATUS_VALUES = {
     "FW_CYC_MAX": ("fw_cycle_max_us", round), "FW_OVERRUN": ("fw_overruns", int),
     "GND_CYC_US": ("ground_cycle_us", round), "ALLOC_SAT": ("saturated", bool),
     "TOOL_ARM": ("tool_arm_deg", lambda x: round(x, 1)), "TOOL_F": ("tool_force_n", lambda x: round(x, 2)),
+    "RADIO_UP": ("radio_up_drop_pct", lambda x: round(x, 2)), "RADIO_DOWN": ("radio_down_drop_pct", lambda x: round(x, 2)),
 }
 
 

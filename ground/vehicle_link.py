@@ -65,6 +65,7 @@ class VehicleView:
     wrench: np.ndarray = field(default_factory=lambda: np.zeros(5))   # the firmware's B of (4.30)
     cycle: dict = field(default_factory=dict)
     saturated: bool = False
+    uplink_drop_pct: float = math.nan   # the firmware's SYS_STATUS drop_rate_comm
     texts: deque = field(default_factory=lambda: deque(maxlen=200))
     acks: deque = field(default_factory=lambda: deque(maxlen=50))
     params: dict = field(default_factory=dict)
@@ -226,5 +227,6 @@ class VehicleLink:
                 v.cycle.update(p50_us=m.x, p99_us=m.y, max_us=m.z)
             elif kind == "SYS_STATUS":
                 v.saturated = bool(m.errors_count4)
+                v.uplink_drop_pct = m.drop_rate_comm / 100.0
                 v.cycle["overruns"] = m.errors_count1
         return msgs

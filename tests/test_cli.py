@@ -102,14 +102,16 @@ def test_params_list_get_set_save_diff(vehicle, tmp_path):
 
 
 def test_status_shows_loop_timing_and_saturation(vehicle):
-    from ground.gcs.backend import LoopTiming
+    from ground.gcs.backend import LoopTiming, RadioQuality
     fake, url = vehicle
     fake.loops = LoopTiming(100.0, 281.0, 1204.0, 12, 212.0, True)
+    fake.radio = RadioQuality(1.5, 0.25)
     r = run("status", "--url", url, "--once")
     line = r.stdout.strip().splitlines()[-1]
     assert r.returncode == 0
     for part in ("fw_cycle_p50_us=100", "fw_cycle_p99_us=281", "fw_cycle_max_us=1204", "fw_overruns=12",
-                 "ground_cycle_us=212", "saturated=True", "load_pct=3.0"):
+                 "ground_cycle_us=212", "saturated=True", "load_pct=3.0",
+                 "link_drop_rate_pct=1.5", "radio_up_drop_pct=1.5", "radio_down_drop_pct=0.25"):
         assert part in line, (part, line)
 
 

@@ -590,10 +590,12 @@ def test_set_actuator_moves_the_manipulator_and_the_force(world):
 
 
 def test_named_values_carry_loop_timing_saturation_and_tool(world):
-    """NAMED_VALUE_FLOAT at 1 Hz: the firmware's cycle figures, the ground's cycle, saturation, the tool;
+    """NAMED_VALUE_FLOAT at 1 Hz: the firmware's cycle figures, the ground's cycle, saturation, the tool,
+    the radio's losses;
     SYS_STATUS.load is the firmware cycle's median share of its 1/300 s budget."""
-    from ground.gcs.backend import LoopTiming
+    from ground.gcs.backend import LoopTiming, RadioQuality
     world.fake.loops = LoopTiming(100.0, 250.0, 900.0, 7, 180.0, True)
+    world.fake.radio = RadioQuality(2.0, 0.5)
     world.a.drain()
     world.run(2.05)
     msgs = world.a.drain()
@@ -603,8 +605,10 @@ def test_named_values_carry_loop_timing_saturation_and_tool(world):
     assert len(values["FW_CYC_P50"]) in (2, 3)                          # 1 Hz over 2.05 s
     assert {k: v[-1] for k, v in values.items()} == pytest.approx(
         {"FW_CYC_P50": 100.0, "FW_CYC_P99": 250.0, "FW_CYC_MAX": 900.0, "FW_OVERRUN": 7.0, "GND_CYC_US": 180.0,
-         "ALLOC_SAT": 1.0, "TOOL_ARM": 90.0, "TOOL_F": 0.0})
-    assert of_type(msgs, "SYS_STATUS")[-1].load == 30                  # 100 us of 3333 us = 3.0 %
+         "ALLOC_SAT": 1.0, "TOOL_ARM": 90.0, "TOOL_F": 0.0, "RADIO_UP": 2.0, "RADIO_DOWN": 0.5})
+    sys_status = of_type(msgs, "SYS_STATUS")[-1]
+    assert sys_status.load == 30                                        # 100 us of 3333 us = 3.0 %
+    assert sys_status.drop_rate_comm == 200                             # the uplink's 2 %, in 1/100 %
 
 
 def test_vehicle_texts_are_relayed_to_every_gcs(world):

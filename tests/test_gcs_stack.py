@@ -151,6 +151,7 @@ def test_status_reports_the_stacks_loops(stack):
     assert 10 < state["ground_cycle_us"] < 8333, state      # inside the 120 Hz budget
     assert state["saturated"] is False and state["armed"] is False
     assert 0 < state["load_pct"] < 100
+    assert 0 <= state["radio_up_drop_pct"] < 5 and 0 <= state["radio_down_drop_pct"] < 5   # the emulated XBee
 
 
 def test_teleop_flies_the_stack(stack):

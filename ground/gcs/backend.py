@@ -56,6 +56,13 @@ class LoopTiming:
 
 
 @dataclass(frozen=True)
+class RadioQuality:
+    """The ground-vehicle radio (the part of the link a PX4 autopilot has not): frames lost, %."""
+    uplink_drop_pct: float             # as the firmware counts what it could not parse
+    downlink_drop_pct: float           # as the ground counts it
+
+
+@dataclass(frozen=True)
 class ToolState:
     """The manipulator and the drilling force (ground/tool.py)."""
     arm_angle_rad: float                       # commanded joint angle, about +X^b
@@ -79,6 +86,7 @@ class VehicleStatus:
     health: Health
     loops: LoopTiming = LoopTiming()
     tool: ToolState | None = None      # None: the vehicle carries no manipulator
+    radio: RadioQuality | None = None  # None: no radio between the endpoint and the vehicle
 
 
 class VehicleBackend(Protocol):
@@ -139,6 +147,7 @@ class FakeBackend:
     params: dict = field(default_factory=_fake_params)
     roll_limit: float = math.radians(60.0)   # the H-quad's independent roll range
     loops: LoopTiming = field(default_factory=LoopTiming)   # what the fake reports as its loops
+    radio: RadioQuality | None = None                      # and as its radio
 
     def __post_init__(self):
         self._lock = threading.RLock()
@@ -163,7 +172,7 @@ class FakeBackend:
             return VehicleStatus(self._t or 0.0, self._armed, int(self._mode[0]), int(self._mode[1]),
                                  self._landed, tuple(self._p), tuple(self._v), tuple(self._rpy),
                                  self._rates, self.battery, self.health, self.loops,
-                                 ToolState(self.arm_angle, self.push_force, self.push_force))
+                                 ToolState(self.arm_angle, self.push_force, self.push_force), self.radio)
 
     def arm(self, force: bool = False) -> tuple[bool, str]:
         with self._lock:

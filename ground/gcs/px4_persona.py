@@ -125,6 +125,8 @@ NAMED_VALUES = {
     "ALLOC_SAT": lambda st: float(st.loops.saturated),            # 1: wrench not achievable
     "TOOL_ARM": lambda st: math.degrees(st.tool.arm_angle_rad) if st.tool else math.nan,   # deg
     "TOOL_F": lambda st: st.tool.force_n if st.tool else math.nan,                         # N
+    "RADIO_UP": lambda st: st.radio.uplink_drop_pct if st.radio else math.nan,    # % frames lost
+    "RADIO_DOWN": lambda st: st.radio.downlink_drop_pct if st.radio else math.nan,
 }
 FIRMWARE_PERIOD_US = 1e6 / 300.0     # SYS_STATUS.load = the onboard cycle's median share of it
 MAX_STREAM_RATE_HZ = 100.0
@@ -420,7 +422,9 @@ class Px4Persona:
         pct = int(round(b.remaining * 100)) if math.isfinite(b.remaining) else -1
         p50 = st.loops.firmware_cycle_p50_us
         load = min(1000, round(1000 * p50 / FIRMWARE_PERIOD_US)) if math.isfinite(p50) else 0
-        return M.MAVLink_sys_status_message(present, present, healthy, load, mv, ca, pct, 0, 0, 0, 0, 0, 0)
+        up = st.radio.uplink_drop_pct if st.radio is not None else math.nan
+        drop = min(10000, round(100 * up)) if math.isfinite(up) else 0     # the autopilot's receive side
+        return M.MAVLink_sys_status_message(present, present, healthy, load, mv, ca, pct, drop, 0, 0, 0, 0, 0)
 
     def _named_values(self, now, st) -> list:
         boot = self._boot_ms(now)

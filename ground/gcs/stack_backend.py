@@ -26,7 +26,7 @@ from firmware.frames import euler_flip_yz, flip_yz
 from ..guidance import Guidance, Phase
 from ..tool import Tool
 from ..vehicle_link import VehicleLink
-from .backend import Battery, Health, LoopTiming, ToolState, VehicleStatus
+from .backend import Battery, Health, LoopTiming, RadioQuality, ToolState, VehicleStatus
 from .px4_persona import AUTO_LAND, AUTO_LOITER, AUTO_TAKEOFF, OFFBOARD, mode_name
 
 _PHASE_MODE = {Phase.ON_GROUND: AUTO_LOITER, Phase.HOLD: AUTO_LOITER, Phase.TAKEOFF: AUTO_TAKEOFF,
@@ -96,7 +96,9 @@ class StackBackend:
                              v.cycle.get("max_us", math.nan), int(v.cycle.get("overruns", 0)),
                              self.ground_cycle_us, v.saturated),
             tool=(ToolState(self.tool.angle, self.tool.force, self.tool.force_target)
-                  if self.tool.m is not None else None))
+                  if self.tool.m is not None else None),
+            radio=RadioQuality(v.uplink_drop_pct,
+                               100.0 * v.parse_errors / max(1, v.messages + v.parse_errors)))
 
     def arm(self, force: bool = False) -> tuple[bool, str]:
         if self.link.view.armed:
