@@ -52,11 +52,20 @@ class Vehicle:
         except Exception as exc:
             raise CliError(f"cannot open {url}: {exc}", EXIT_USAGE) from None
         self.mav = self.conn.mav
-        hb = self.conn.wait_heartbeat(timeout=timeout)
-        if hb is None:
-            raise CliError(f"no vehicle heartbeat on {url} within {timeout:.0f} s "
-                           f"(is `arcflight sitl --scenario idle` or the ground running?)", EXIT_NO_VEHICLE)
-        self.sysid, self.compid = self.conn.target_system, self.conn.target_component
+        deadline = time.monotonic() + timeout
+        while True:      # the endpoint also routes other clients' heartbeats (GCS, MAVSDK): skip those
+            hb = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=max(0.0, deadline - time.monotonic()))
+            if hb is None:
+                raise CliError(f"no vehicle heartbeat on {url} within {timeout:.0f} s "
+                               f"(is `arcflight sitl --scenario idle` or the ground running?)", EXIT_NO_VEHICLE)
+            if hb.autopilot != mavutil.mavlink.MAV_AUTOPILOT_INVALID and hb.type != mavutil.mavlink.MAV_TYPE_GCS:
+                break
+        self.sysid, self.compid = hb.get_srcSystem(), hb.get_srcComponent()
+        self.conn.target_system, self.conn.target_component = self.sysid, self.compid
+
+    def is_vehicle(self, m) -> bool:
+        """The message comes from the vehicle (not from another client the endpoint routes)."""
+        return (m.get_srcSystem(), m.get_srcComponent()) == (self.sysid, self.compid)
 
     def command(self, cmd: int, *params: float, timeout: float = 4.0) -> tuple[bool, str]:
         p = list(params) + [math.nan if cmd == 22 else 0.0] * (7 - len(params))
@@ -155,7 +164,7 @@ def cmd_status(args) -> int:
     try:
         while True:
             m = v.conn.recv_match(type=types, blocking=True, timeout=1.0)
-            if m is not None:
+            if m is not None and v.is_vehicle(m):
                 k = m.get_type()
                 if k == "HEARTBEAT":
                     state["armed"] = bool(m.base_mode & 128)

@@ -75,7 +75,6 @@ class TeleopSession:
             r = cmd.roll
             v.mav.set_attitude_target_send(0, v.sysid, v.compid, TYPE_MASK_ATTITUDE_ONLY,
                                            [math.cos(r / 2), math.sin(r / 2), 0.0, 0.0], 0, 0, 0, 0)
-        if self.offboard:
             self._tool(now, cmd.manipulator, cmd.drill_force if cmd.drilling and not cmd.hold else 0.0)
         self.streamed_since = self.streamed_since if self.streamed_since is not None else now
         if not self.offboard and now - self.streamed_since > 1.0 and t[2] < -0.3:
@@ -84,22 +83,20 @@ class TeleopSession:
             self.log.append(f"offboard: {ok} {reason}")
 
     def _tool(self, now: float, arm: float, force: float) -> None:
-        """The manipulator and force targets, when changed (a force release is sent at once)."""
+        """The manipulator and force targets when they changed, at most every TOOL_PERIOD (a release
+        of the force at once).  A refused target is not repeated: the operator changes the input."""
         if self.tool_range is None:
             return
         last = self.tool_sent
-        if last is not None and abs(arm - last[0]) < TOOL_ARM_STEP and abs(force - last[1]) < TOOL_FORCE_STEP \
-                and not (force == 0.0 and last[1] > 0.0):
+        release = force == 0.0 and last is not None and last[1] > 0.0
+        changed = last is None or abs(arm - last[0]) >= TOOL_ARM_STEP or abs(force - last[1]) >= TOOL_FORCE_STEP
+        if not release and (not changed or now - self.tool_t < TOOL_PERIOD):
             return
-        if now - self.tool_t < TOOL_PERIOD and not (force == 0.0 and last is not None and last[1] > 0.0):
-            return
-        self.tool_t = now
+        self.tool_t, self.tool_sent = now, (arm, force)
         lo, hi, f_max = self.tool_range
         a, f = tool_actuators(self.tool_range, min(hi, max(lo, math.degrees(arm))), min(force, f_max))
         ok, reason = self.v.command(187, a, f, math.nan, math.nan, math.nan, math.nan, 0.0)
-        if ok:
-            self.tool_sent = (arm, force)
-        else:
+        if not ok:
             self.log.append(f"tool: {reason}")
 
     def _probe_tool(self, timeout: float = 2.0) -> tuple[float, float, float] | None:

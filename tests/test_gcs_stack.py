@@ -146,10 +146,11 @@ def test_status_reports_the_stacks_loops(stack):
                         "--json"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     state = json.loads(r.stdout.strip().splitlines()[-1])
+    print(f"status of the stack: {state}")
     assert 10 < state["fw_cycle_p50_us"] <= state["fw_cycle_p99_us"] <= state["fw_cycle_max_us"], state
     assert state["fw_cycle_p50_us"] < 3333                 # inside the 300 Hz budget
     assert 10 < state["ground_cycle_us"] < 8333, state      # inside the 120 Hz budget
-    assert state["saturated"] is False and state["armed"] is False
+    assert state["saturated"] is False and state["armed"] is False and state["mode"] == "LOITER"
     assert 0 < state["load_pct"] < 100
     assert 0 <= state["radio_up_drop_pct"] < 5 and 0 <= state["radio_down_drop_pct"] < 5   # the emulated XBee
 
@@ -179,9 +180,14 @@ def test_teleop_flies_the_stack(stack):
         """The newest message of `kind`: everything queued is read first (old telemetry waits in the socket)."""
         fresh = None
         while (m := vehicle.conn.recv_match(blocking=False)) is not None:
-            latest[m.get_type()] = m
-            fresh = m if m.get_type() == kind else fresh
-        return fresh or vehicle.conn.recv_match(type=kind, blocking=True, timeout=2.0) or latest.get(kind)
+            if vehicle.is_vehicle(m):                 # not MAVSDK's heartbeats, routed to this link
+                latest[m.get_type()] = m
+                fresh = m if m.get_type() == kind else fresh
+        deadline = time.monotonic() + 2.0
+        while fresh is None and time.monotonic() < deadline:
+            m = vehicle.conn.recv_match(type=kind, blocking=True, timeout=0.5)
+            fresh = m if m is not None and vehicle.is_vehicle(m) else None
+        return fresh or latest.get(kind)
 
     try:
         play(1.3, buttons=frozenset({"a"}))           # A held 1 s arms
@@ -197,14 +203,19 @@ def test_teleop_flies_the_stack(stack):
         session.target = None                         # start from the hover
         play(1.5)                                     # stream, then OFFBOARD
         assert session.offboard, session.log
-        z0 = newest("LOCAL_POSITION_NED").z
-        play(1.0, ly=1.0)                             # left stick up: climb 0.5 m/s for 1 s
-        play(3.0)
-        climb = z0 - newest("LOCAL_POSITION_NED").z
-        assert 0.35 < climb < 0.65, climb
+        z0 = session.target[2]
+        play(1.0, ly=1.0)                             # left stick up: the target climbs at up to 0.5 m/s
+        climb = z0 - session.target[2]
+        assert 0.4 < climb <= 0.5 + 1e-6, climb
+        deadline = time.monotonic() + 10.0            # the guidance's reference settles in ~3 s
+        while abs(error := newest("LOCAL_POSITION_NED").z - session.target[2]) > 0.02:
+            assert time.monotonic() < deadline, f"the vehicle is {error:.3f} m off the stick's target"
+            play(0.5)
         play(1.0, rt=1.0)                             # right trigger: roll right at 30 deg/s for 1 s
         play(3.0)
         roll = math.degrees(newest("ATTITUDE").roll)
+        print(f"teleop on the stack: stick climb {climb:.3f} m, reached within {error * 1000:.1f} mm, "
+              f"rolled {roll:.2f} deg for 30")
         assert abs(roll - 30.0) < 3.0, roll           # the vehicle rolled, not just its target
         play(1.0, lt=1.0)                             # left trigger: back to level
         play(3.0)
