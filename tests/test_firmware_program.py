@@ -176,6 +176,18 @@ def test_program_over_ptys_with_a_pymavlink_ground(tmp_path, monkeypatch):
                   "--params-file", str(params_file)])
     conn = setpoints = None
     try:
+        # the operator's CLI on the radio's serial path (hardware: the ground radio's USB port)
+        cli = [sys.executable, "-m", "ground"]
+        r = subprocess.run([*cli, "param", "get", "FS_UPLINK_TO", "--url", radio_gcs.path, "--json"],
+                           capture_output=True, text=True, timeout=40, cwd=ROOT)
+        assert r.returncode == 0 and json.loads(r.stdout) == {"FS_UPLINK_TO": pytest.approx(0.5)}, r.stderr
+        r = subprocess.run([*cli, "status", "--once", "--json", "--url", radio_gcs.path],
+                           capture_output=True, text=True, timeout=40, cwd=ROOT)
+        state = json.loads(r.stdout.strip().splitlines()[-1])
+        assert r.returncode == 0 and state["armed"] is False and "attitude_deg" in state, r.stderr
+        r = subprocess.run([*cli, "arm", "--url", radio_gcs.path], capture_output=True, text=True,
+                           timeout=40, cwd=ROOT)
+        assert r.returncode == 1 and "no setpoint from the ground" in r.stdout, r.stdout + r.stderr
         monkeypatch.setenv("MAVLINK20", "1")
         saved = mavutil.mavlink, mavutil.current_dialect
         mavutil.mavlink = d                             # the client speaks the arcflight dialect
