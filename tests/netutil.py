@@ -1,7 +1,10 @@
 """Small helpers the process and network tests share: free loopback ports, waiting, STATUSTEXT joining."""
 from __future__ import annotations
 
+import os
+import signal
 import socket
+import subprocess
 import time
 
 
@@ -21,6 +24,16 @@ def wait_for(pred, timeout: float, what: str) -> float:
         assert time.monotonic() - t0 < timeout, f"timed out waiting for {what}"
         time.sleep(0.02)
     return time.monotonic() - t0
+
+
+def stop_group(proc: subprocess.Popen, timeout: float = 30.0) -> None:
+    """Ctrl-C to a program started with start_new_session=True and its children; SIGKILL if it hangs."""
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        proc.wait(timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
 
 
 def texts(msgs) -> list[str]:

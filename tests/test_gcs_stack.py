@@ -7,8 +7,6 @@ reads and sets a parameter, arms, takes off to 1 m, follows two offboard setpoin
 from __future__ import annotations
 
 import math
-import os
-import signal
 import subprocess
 import sys
 import time
@@ -21,7 +19,7 @@ from mavsdk.plugins.action.action import Action  # noqa: E402
 from mavsdk.plugins.offboard.offboard import Offboard, PositionNedYaw  # noqa: E402
 from mavsdk.plugins.param.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
-from tests.netutil import free_udp_port, wait_for  # noqa: E402
+from tests.netutil import free_udp_port, stop_group, wait_for  # noqa: E402
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -41,12 +39,7 @@ def stack(tmp_path_factory):
         yield system, out, gcs
     finally:
         sdk.destroy()
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+        stop_group(proc)
 
 
 def test_mavsdk_flies_the_stack(stack):
@@ -160,21 +153,15 @@ def test_teleop_flies_the_stack(stack):
     stick climbs in offboard, the right trigger rolls the real vehicle through the roll channel (the
     H-quad's independent roll, measured by motion capture), the left trigger brings it back level."""
     from ground.cli import Vehicle
-    from ground.teleop import RawInput, TeleopMapper
-    from ground.teleop_client import PERIOD, TeleopSession
+    from ground.teleop import TeleopMapper
+    from ground.teleop_client import TeleopSession
     from params import load_teleop, load_vehicle
+    from tests.test_teleop_session import ScriptedGamepad
     _, _, gcs = stack
     vehicle = Vehicle(f"udpin:127.0.0.1:{gcs}", timeout=30.0)
     session = TeleopSession(vehicle, TeleopMapper(load_teleop("xbox"), vehicle=load_vehicle("hquad")))
-    t = 0.0
+    play = ScriptedGamepad(session).play
     latest: dict = {}
-
-    def play(seconds: float, **raw) -> None:         # raw input for `seconds`, stepped in real time
-        nonlocal t
-        for _ in range(round(seconds / PERIOD)):
-            session.step(RawInput(t=t, source="gamepad", **raw))
-            t += PERIOD
-            time.sleep(PERIOD)
 
     def newest(kind: str):
         """The newest message of `kind`: everything queued is read first (old telemetry waits in the socket)."""

@@ -10,8 +10,6 @@ board's normal force (sitl.json) and the manipulator's joint angle (vehicle_trut
 from __future__ import annotations
 
 import math
-import os
-import signal
 import subprocess
 import sys
 import threading
@@ -29,7 +27,7 @@ from mavsdk.plugins.telemetry.telemetry import FlightMode, LandedState, Telemetr
 
 from ground.experiments import Z_GROUND  # noqa: E402
 from params import load_scene, load_vehicle  # noqa: E402
-from tests.netutil import free_udp_port, wait_for  # noqa: E402
+from tests.netutil import free_udp_port, stop_group, wait_for  # noqa: E402
 
 pytestmark = pytest.mark.timeout(240)
 FORCE_N = 4.0
@@ -133,12 +131,7 @@ def test_mavsdk_drills_the_board_with_the_stack(tmp_path):
     finally:
         watcher.close()
         sdk.destroy()
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+        stop_group(proc)
 
     import json
 

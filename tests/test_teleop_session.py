@@ -19,6 +19,20 @@ from tests.netutil import free_udp_port, wait_for
 pytestmark = pytest.mark.timeout(90)
 
 
+class ScriptedGamepad:
+    """Gamepad input for a teleop session, stepped in real time at the session's period."""
+
+    def __init__(self, session: TeleopSession):
+        self.session, self.t = session, 0.0
+
+    def play(self, seconds: float, **raw) -> None:
+        """Hold ``raw`` (sticks, triggers, buttons of RawInput) for ``seconds``."""
+        for _ in range(round(seconds / PERIOD)):
+            self.session.step(RawInput(t=self.t, source="gamepad", **raw))
+            self.t += PERIOD
+            time.sleep(PERIOD)
+
+
 def test_gamepad_arms_climbs_and_rolls_the_vehicle():
     port = free_udp_port()
     fake = FakeBackend()
@@ -27,14 +41,7 @@ def test_gamepad_arms_climbs_and_rolls_the_vehicle():
     try:
         vehicle = Vehicle(f"udpin:127.0.0.1:{port}")
         session = TeleopSession(vehicle, TeleopMapper(load_teleop("xbox"), vehicle=load_vehicle("hquad")))
-        t = 0.0
-
-        def play(seconds: float, **raw) -> None:      # raw input for `seconds`, stepped in real time
-            nonlocal t
-            for _ in range(round(seconds / PERIOD)):
-                session.step(RawInput(t=t, source="gamepad", **raw))
-                t += PERIOD
-                time.sleep(PERIOD)
+        play = ScriptedGamepad(session).play
 
         play(1.3, buttons=frozenset({"a"}))                        # A held 1 s arms
         wait_for(lambda: fake.status().armed, 5.0, "armed by the gamepad")
