@@ -101,7 +101,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         code, reason = 130, "interrupted"
     finally:
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)   # stopping already: a second one must not cut this short
+        # stopping already: a second signal (Ctrl-C reaches the whole process group, the launcher
+        # then terminates its children) must not cut the summary short
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         summary = {"sim_s": world.stats.sim_s, "wall_s": world.stats.wall_s,
                    "wall_total_s": time.perf_counter() - wall0,
                    "real_time_factor": world.stats.real_time_factor, "ticks": world.stats.ticks,
