@@ -16,6 +16,7 @@ from typing import Callable
 import numpy as np
 
 from params import load_scene
+from params.schema import MANIPULATOR_TIP_RADIUS
 
 from .trajectories import Chain, Circle, Pose, Trajectory, land, take_off, tunnel_pass, waypoints
 
@@ -142,7 +143,7 @@ def drill_guided(duration: float | None = None) -> Experiment:
     force, hold = 4.0, 8.0
     face_y = sc.centre[1] - sc.thickness / 2
     target_x, target_z = sc.centre[0] + sc.target[0], sc.centre[2] + sc.target[1]
-    touch_y = face_y - 0.01 - m.length          # body y when the tip sphere touches the face
+    touch_y = face_y - MANIPULATOR_TIP_RADIUS - m.length     # body y when the tip sphere touches the face
     z = target_z - m.mount[2]
     y0 = touch_y - 0.2
     legs = [(Pose(target_x, y0, z, 0, 0), 2.0),                 # arm out

@@ -44,7 +44,7 @@ class Interactive:
         self.link = link
         self.with_manipulator = manipulator is not None
         self.guidance = Guidance(z_ground)
-        self.tool = Tool(manipulator)
+        self.tool = Tool(manipulator, z_stand=z_ground)
         self.backend = StackBackend(self.guidance, link, self.tool)
         self.endpoint = GcsEndpoint(self.backend, links=[LinkConfig("gcs", gcs_ports[0]),
                                                          LinkConfig("api", gcs_ports[1])])
@@ -69,6 +69,8 @@ class Interactive:
             self.guidance.disarmed()
         if self.guidance.phase not in (Phase.HOLD, Phase.OFFBOARD):
             self.tool.stop()                  # pushing only in hovering flight
+        if self.guidance.phase == Phase.LAND:
+            self.tool.stow()                  # the arm folds before it could touch the ground
         self.tool.step(now)
         speed = float(np.linalg.norm(velocity))
         return self.guidance.step(now, position, speed)

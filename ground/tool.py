@@ -7,7 +7,8 @@ loop keeps holding.  Here the two commands come from a GCS or the teleop
 (MAV_CMD_DO_SET_ACTUATOR through the PX4 persona, docs/gcs.md):
 
 - the manipulator angle q (rad, about +X^b; 0 hangs down, +90 deg points along +Y^b) is
-  slewed to its target at ``arm_rate``;
+  slewed to its target at ``arm_rate``; on the ground only angles whose lowest point stays
+  above the ground (standing height ``z_stand``) are taken, and landing stows the arm;
 - the push force F (N, 0..``force_max``) is ramped at ``force_rate`` and applied along the
   horizontal, yaw-aligned direction the tool points to, d = Rz(psi) (0, sign(sin q), 0),
   so only with the arm within ``arm_level_tol`` of horizontal.
@@ -24,15 +25,19 @@ import math
 
 import numpy as np
 
+from params.schema import manipulator_lowest
+
 log = logging.getLogger("ground.tool")
 
 
 class Tool:
-    def __init__(self, manipulator, force_max: float = 6.0, force_rate: float = 2.0,
+    def __init__(self, manipulator, z_stand: float = 0.037, force_max: float = 6.0, force_rate: float = 2.0,
                  arm_rate: float = math.radians(90.0), guard_speed: float = 0.1,
                  arm_level_tol: float = math.radians(30.0)):
-        """``manipulator``: the vehicle file's manipulator (None: the vehicle carries none)."""
+        """``manipulator``: the vehicle file's manipulator (None: the vehicle carries none);
+        ``z_stand``: the body origin's height standing on the ground."""
         self.m = manipulator
+        self.z_stand = z_stand
         self.force_max, self.force_rate = force_max, force_rate
         self.arm_rate, self.guard_speed, self.arm_level_tol = arm_rate, guard_speed, arm_level_tol
         self.angle = manipulator.stow if manipulator is not None else 0.0
@@ -46,14 +51,21 @@ class Tool:
     def angle_range(self) -> tuple[float, float]:
         return (self.m.angle_min, self.m.angle_max) if self.m is not None else (0.0, 0.0)
 
-    def set_angle(self, angle: float) -> tuple[bool, str]:
+    def set_angle(self, angle: float, airborne: bool) -> tuple[bool, str]:
         if self.m is None:
             return False, "No manipulator on this vehicle"
         lo, hi = self.angle_range()
         if not (math.isfinite(angle) and lo <= angle <= hi):
             return False, f"Arm {math.degrees(angle):.0f} deg outside [{math.degrees(lo):.0f}, {math.degrees(hi):.0f}]"
+        if not airborne and self.z_stand + manipulator_lowest(self.m, angle) < 0.0:
+            return False, f"Arm {math.degrees(angle):.0f} deg denied: would hit the ground"
         self.angle_target = float(angle)
         return True, ""
+
+    def stow(self) -> None:
+        """Back to the vehicle file's stow angle (landing)."""
+        if self.m is not None:
+            self.angle_target = self.m.stow
 
     def set_force(self, force: float, airborne: bool) -> tuple[bool, str]:
         if self.m is None:

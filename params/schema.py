@@ -14,6 +14,17 @@ import numpy as np
 from .loader import ListOf, Num, Optional_, ParamError, Qty, Str, Tree, load, resolve
 
 _INERTIA = Qty("kg*m^2", -10.0, 10.0)
+#: the manipulator's shape as SITL builds it (sitl/urdf.py): a square rod and a spherical magnet tip
+MANIPULATOR_ROD_WIDTH = 0.012   # m
+MANIPULATOR_TIP_RADIUS = 0.010  # m
+
+
+def manipulator_lowest(m, angle: float) -> float:
+    """z in {b} of the lowest point of the 1-DOF arm at ``angle`` (about +X^b from pointing down):
+    the tip sphere, or the rod's lower edge near the mount when the arm is about horizontal."""
+    tip = m.mount[2] - m.length * math.cos(angle) - MANIPULATOR_TIP_RADIUS
+    rod = m.mount[2] - 0.5 * MANIPULATOR_ROD_WIDTH * abs(math.sin(angle))
+    return min(tip, rod)
 
 VEHICLE = {
     "schema": Str(choices=("arcflight.vehicle/1",)),
@@ -101,6 +112,10 @@ def _vehicle_checks(v: Tree, file: str) -> None:
     m = v.manipulator
     if m is not None and not (m.angle_min <= m.stow <= m.angle_max):
         raise fail("manipulator.stow", f"{m.stow:.3f} rad is outside its range [{m.angle_min:.3f}, {m.angle_max:.3f}]")
+    if m is not None and manipulator_lowest(m, m.stow) < -g.body_size[2] / 2:
+        below = -g.body_size[2] / 2 - manipulator_lowest(m, m.stow)
+        raise fail("manipulator.mount", f"the stowed arm reaches {below * 1000:.0f} mm below the body's bottom face: "
+                                        f"the vehicle would stand on it (raise the mount or change the stow angle)")
     if r.esc.pwm_min >= r.esc.pwm_max:
         raise fail("rotors.esc.pwm_min", "must be below pwm_max")
     if v.arms.servo.pwm_min >= v.arms.servo.pwm_max:

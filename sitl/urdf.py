@@ -14,6 +14,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from params import Tree
+from params.schema import MANIPULATOR_ROD_WIDTH, MANIPULATOR_TIP_RADIUS
 
 from .model import MassModel, rotor_positions
 
@@ -91,15 +92,15 @@ def vehicle_urdf(v: Tree, mm: MassModel) -> str:
         i_rod = np.diag(p.inertia)
         links.append(
             f'<link name="manipulator">{_inertial(p.mass, (0, 0, -m.length / 2), i_rod)}'
-            f'{_box((0.012, 0.012, m.length), (0, 0, -m.length / 2), "0.9 0.5 0.1 1")}</link>')
+            f'{_box((MANIPULATOR_ROD_WIDTH, MANIPULATOR_ROD_WIDTH, m.length), (0, 0, -m.length / 2), "0.9 0.5 0.1 1")}</link>')
         joints.append(
             f'<joint name="manipulator_joint" type="revolute"><parent link="body"/><child link="manipulator"/>'
             f'<origin xyz="{_xyz(m.mount)}"/><axis xyz="1 0 0"/>'
             f'<limit lower="{_f(m.angle_min)}" upper="{_f(m.angle_max)}" effort="3" velocity="20"/></joint>')
         links.append('<link name="magnet"><inertial><origin xyz="0 0 0"/><mass value="0.001"/>'
                      '<inertia ixx="1e-8" ixy="0" ixz="0" iyy="1e-8" iyz="0" izz="1e-8"/></inertial>'
-                     '<visual><geometry><sphere radius="0.01"/></geometry></visual>'
-                     '<collision><geometry><sphere radius="0.01"/></geometry></collision></link>')
+                     f'<visual><geometry><sphere radius="{_f(MANIPULATOR_TIP_RADIUS)}"/></geometry></visual>'
+                     f'<collision><geometry><sphere radius="{_f(MANIPULATOR_TIP_RADIUS)}"/></geometry></collision></link>')
         joints.append(
             f'<joint name="magnet_fixed" type="fixed"><parent link="manipulator"/><child link="magnet"/>'
             f'<origin xyz="0 0 {_f(-m.length)}"/></joint>')

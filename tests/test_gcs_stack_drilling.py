@@ -27,6 +27,7 @@ from mavsdk.plugins.telemetry.telemetry import FlightMode, LandedState, Telemetr
 
 from ground.experiments import Z_GROUND  # noqa: E402
 from params import load_scene, load_vehicle  # noqa: E402
+from params.schema import MANIPULATOR_TIP_RADIUS  # noqa: E402
 from tests.netutil import free_udp_port, stop_group, wait_for  # noqa: E402
 
 pytestmark = pytest.mark.timeout(240)
@@ -73,7 +74,7 @@ def test_mavsdk_drills_the_board_with_the_stack(tmp_path):
     board = load_scene("board").board
     arm = load_vehicle("hquad").manipulator
     face_y = board.centre[1] - board.thickness / 2
-    touch_y = face_y - 0.01 - arm.length                  # body y ({e}, West) when the tip sphere touches
+    touch_y = face_y - MANIPULATOR_TIP_RADIUS - arm.length     # body y ({e}, West) when the tip touches
     z_body = board.centre[2] + board.target[1] - arm.mount[2]
     north = board.centre[0] + board.target[0]
     try:

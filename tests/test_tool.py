@@ -26,25 +26,50 @@ def run(tool: Tool, seconds: float, t0: float = 0.0) -> float:
 
 
 def test_commands_are_checked_against_the_vehicle():
-    assert Tool(None).set_angle(0.0) == (False, "No manipulator on this vehicle")
+    assert Tool(None).set_angle(0.0, airborne=True) == (False, "No manipulator on this vehicle")
     tool = Tool(ARM, force_max=6.0)
     assert tool.angle == ARM.stow                                    # starts folded, as at power-up
-    ok, reason = tool.set_angle(math.radians(120.0))
+    ok, reason = tool.set_angle(math.radians(120.0), airborne=True)
     assert not ok and "outside [-90, 90]" in reason
     ok, reason = tool.set_force(7.0, airborne=True)
     assert not ok and "outside [0, 6]" in reason
     ok, reason = tool.set_force(3.0, airborne=False)
     assert not ok and "not flying" in reason
-    assert tool.set_angle(0.0)[0]                                    # pointing down: no push along it
+    assert tool.set_angle(0.0, airborne=True)[0]                     # pointing down: no push along it
     ok, reason = tool.set_force(3.0, airborne=True)
     assert not ok and "horizontal" in reason
     assert tool.set_force(0.0, airborne=True)[0]                     # releasing is always fine
 
 
+def test_on_the_ground_the_arm_stays_clear_of_it():
+    """Standing on the ground the arm may only take angles whose lowest point stays above it (the
+    stowed, horizontal ones); swung down it would lever the vehicle over (it did in SITL: 30 deg roll)."""
+    tool = Tool(ARM, z_stand=0.037)
+    for deg in (90.0, -90.0):
+        assert tool.set_angle(math.radians(deg), airborne=False)[0], deg
+    for deg in (0.0, 45.0, -60.0, 85.0):
+        ok, reason = tool.set_angle(math.radians(deg), airborne=False)
+        assert not ok and "would hit the ground" in reason, deg
+        assert tool.set_angle(math.radians(deg), airborne=True)[0]        # flying: anywhere in range
+    tool.stow()
+    assert tool.angle_target == ARM.stow
+
+
+def test_the_vehicle_file_keeps_the_stowed_arm_above_the_body_bottom(tmp_path):
+    """The schema refuses a mount that would make the vehicle stand on its stowed arm."""
+    from params import ParamError
+    from params.loader import PARAMS_DIR
+    text = (PARAMS_DIR / "vehicles" / "hquad.yaml").read_text()
+    bad = tmp_path / "low_mount.yaml"
+    bad.write_text(text.replace("mount: {value: [0.0, 0.0, -0.015]", "mount: {value: [0.0, 0.0, -0.04]"))
+    with pytest.raises(ParamError, match="stowed arm reaches 15 mm below the body's bottom face"):
+        load_vehicle(str(bad))
+
+
 def test_arm_slews_and_force_ramps_at_their_rates():
     tool = Tool(ARM, force_max=6.0, force_rate=2.0, arm_rate=math.radians(90.0))
     tool.step(0.0)
-    assert tool.set_angle(math.radians(-90.0))[0]
+    assert tool.set_angle(math.radians(-90.0), airborne=True)[0]
     t = run(tool, 1.0)
     assert math.degrees(tool.angle) == pytest.approx(0.0, abs=1.0)   # 180 deg at 90 deg/s: half way
     t = run(tool, 1.2, t)
@@ -82,7 +107,7 @@ def test_push_no_force_while_the_arm_still_swings_out():
     tool = Tool(ARM, force_max=6.0, arm_rate=math.radians(45.0))
     tool.angle = tool.angle_target = 0.0                             # hanging down
     tool.step(0.0)
-    tool.set_angle(math.radians(90.0))
+    tool.set_angle(math.radians(90.0), airborne=True)
     assert tool.set_force(2.0, airborne=True)[0]                     # the target is horizontal: accepted
     run(tool, 0.5)                                                   # 22 deg: not yet
     assert tool.push(0.0, np.zeros(3)) is None

@@ -159,13 +159,14 @@ class StackBackend:
 
     def set_tool(self, arm: float | None, force: float | None) -> tuple[bool, str]:
         """DO_SET_ACTUATOR's normalized values: arm -1..1 over the joint range, force 0..1 of TOOL_F_MAX."""
+        flying = self.g.phase in (Phase.HOLD, Phase.OFFBOARD)
         if arm is not None:
             lo, hi = self.tool.angle_range()
-            ok, reason = self.tool.set_angle(lo + 0.5 * (arm + 1.0) * (hi - lo))
+            ok, reason = self.tool.set_angle(lo + 0.5 * (arm + 1.0) * (hi - lo), flying)
             if not ok:
                 return ok, reason
         if force is not None:
-            return self.tool.set_force(force * self.tool.force_max, self.g.phase in (Phase.HOLD, Phase.OFFBOARD))
+            return self.tool.set_force(force * self.tool.force_max, flying)
         return True, ""
 
     def relay(self, text: str, severity: int = mavlink.MAV_SEVERITY_WARNING) -> None:

@@ -68,7 +68,7 @@ mocap_markers:
     source: "assumption: four asymmetric markers on the body top"
 
 manipulator:   # the 1-DOF arm with a magnet tip of 4.5.3 (pick-up)
-  mount: {value: [0.0, 0.0, -0.04], unit: m, source: "assumption: under the body centre"}
+  mount: {value: [0.0, 0.0, -0.015], unit: m, source: "assumption: below the body centre, high enough that the stowed arm (12 mm rod, 10 mm tip) clears the body's bottom face: the vehicle stands level on the ground"}
   length: {value: 0.40, unit: m, source: "assumption: reaches 0.1 m beyond the propeller disks (0.3 m half-width), so the tool touches a wall first"}
   mass: {value: 0.040, unit: kg, source: "assumption"}
   angle_min: {value: -90, unit: deg, source: "assumption: servo range"}
