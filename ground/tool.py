@@ -31,7 +31,7 @@ log = logging.getLogger("ground.tool")
 
 
 class Tool:
-    def __init__(self, manipulator, z_stand: float = 0.037, force_max: float = 6.0, force_rate: float = 2.0,
+    def __init__(self, manipulator, z_stand: float, force_max: float = 6.0, force_rate: float = 2.0,
                  arm_rate: float = math.radians(90.0), guard_speed: float = 0.1,
                  arm_level_tol: float = math.radians(30.0)):
         """``manipulator``: the vehicle file's manipulator (None: the vehicle carries none);

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from ground.control.pitch_filter import PitchFilter
+from ground.experiments import Z_GROUND
 from ground.control.position_arc import PositionArc
 from ground.position_loop import PositionLoop
 from ground.tool import Tool
@@ -26,8 +27,8 @@ def run(tool: Tool, seconds: float, t0: float = 0.0) -> float:
 
 
 def test_commands_are_checked_against_the_vehicle():
-    assert Tool(None).set_angle(0.0, airborne=True) == (False, "No manipulator on this vehicle")
-    tool = Tool(ARM, force_max=6.0)
+    assert Tool(None, Z_GROUND).set_angle(0.0, airborne=True) == (False, "No manipulator on this vehicle")
+    tool = Tool(ARM, Z_GROUND, force_max=6.0)
     assert tool.angle == ARM.stow                                    # starts folded, as at power-up
     ok, reason = tool.set_angle(math.radians(120.0), airborne=True)
     assert not ok and "outside [-90, 90]" in reason
@@ -44,7 +45,7 @@ def test_commands_are_checked_against_the_vehicle():
 def test_on_the_ground_the_arm_stays_clear_of_it():
     """Standing on the ground the arm may only take angles whose lowest point stays above it (the
     stowed, horizontal ones); swung down it would lever the vehicle over (it did in SITL: 30 deg roll)."""
-    tool = Tool(ARM, z_stand=0.037)
+    tool = Tool(ARM, Z_GROUND)
     for deg in (90.0, -90.0):
         assert tool.set_angle(math.radians(deg), airborne=False)[0], deg
     for deg in (0.0, 45.0, -60.0, 85.0):
@@ -67,7 +68,7 @@ def test_the_vehicle_file_keeps_the_stowed_arm_above_the_body_bottom(tmp_path):
 
 
 def test_arm_slews_and_force_ramps_at_their_rates():
-    tool = Tool(ARM, force_max=6.0, force_rate=2.0, arm_rate=math.radians(90.0))
+    tool = Tool(ARM, Z_GROUND, force_max=6.0, force_rate=2.0, arm_rate=math.radians(90.0))
     tool.step(0.0)
     assert tool.set_angle(math.radians(-90.0), airborne=True)[0]
     t = run(tool, 1.0)
@@ -82,7 +83,7 @@ def test_arm_slews_and_force_ramps_at_their_rates():
 
 
 def test_push_direction_follows_yaw_and_the_side_the_arm_points_to():
-    tool = Tool(ARM, force_max=6.0)
+    tool = Tool(ARM, Z_GROUND, force_max=6.0)
     np.testing.assert_allclose(tool.direction(0.0), [0.0, 1.0, 0.0], atol=1e-12)       # +Y^b at psi 0
     np.testing.assert_allclose(tool.direction(math.pi / 2), [-1.0, 0.0, 0.0], atol=1e-12)
     tool.angle = math.radians(-90.0)
@@ -90,7 +91,7 @@ def test_push_direction_follows_yaw_and_the_side_the_arm_points_to():
 
 
 def test_guard_drops_a_push_without_contact():
-    tool = Tool(ARM, force_max=6.0, guard_speed=0.1)
+    tool = Tool(ARM, Z_GROUND, force_max=6.0, guard_speed=0.1)
     tool.step(0.0)
     assert tool.set_force(4.0, airborne=True)[0]
     run(tool, 0.5)
@@ -104,7 +105,7 @@ def test_guard_drops_a_push_without_contact():
 
 
 def test_push_no_force_while_the_arm_still_swings_out():
-    tool = Tool(ARM, force_max=6.0, arm_rate=math.radians(45.0))
+    tool = Tool(ARM, Z_GROUND, force_max=6.0, arm_rate=math.radians(45.0))
     tool.angle = tool.angle_target = 0.0                             # hanging down
     tool.step(0.0)
     tool.set_angle(math.radians(90.0), airborne=True)
