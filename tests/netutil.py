@@ -26,6 +26,18 @@ def wait_for(pred, timeout: float, what: str) -> float:
     return time.monotonic() - t0
 
 
+def receive(conn, types, until, timeout: float = 5.0) -> list:
+    """MAVLink messages of ``types`` from a pymavlink connection until ``until(got)`` holds; fails on timeout."""
+    got, end = [], time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = conn.recv_match(type=types, blocking=True, timeout=0.1)
+        if m is not None:
+            got.append(m)
+            if until(got):
+                return got
+    raise AssertionError(f"timed out waiting for {types}; got {[m.get_type() for m in got]}")
+
+
 def stop_group(proc: subprocess.Popen, timeout: float = 30.0) -> None:
     """Ctrl-C to a program started with start_new_session=True and its children; SIGKILL if it hangs."""
     os.killpg(proc.pid, signal.SIGINT)

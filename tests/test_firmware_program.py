@@ -26,7 +26,7 @@ from sitl.devices.actuator_board import ActuatorBoard
 from tools.bench_firmware import AhrsStream
 
 from .conftest import ROOT
-from tests.netutil import texts  # noqa: E402
+from tests.netutil import receive, texts  # noqa: E402
 
 d = dialect()
 G = 9.81
@@ -114,17 +114,6 @@ class Hardware(threading.Thread):
         return [f for tf, f in list(self.frames) if tf >= t]
 
 
-def receive(conn, types, until, timeout=5.0):
-    got, end = [], time.monotonic() + timeout
-    while time.monotonic() < end:
-        m = conn.recv_match(type=types, blocking=True, timeout=0.1)
-        if m is not None:
-            got.append(m)
-            if until(got):
-                return got
-    raise AssertionError(f"timed out waiting for {types}; got {[m.get_type() for m in got]}")
-
-
 def command(conn, lock, cmd, *p):
     p = list(p) + [0.0] * (7 - len(p))
     with lock:
@@ -137,8 +126,6 @@ def command(conn, lock, cmd, *p):
     got = receive(conn, ["COMMAND_ACK", "STATUSTEXT"], done)
     ack = [m for m in got if m.get_type() == "COMMAND_ACK" and m.command == cmd][0]
     return ack, texts(got), time.monotonic()
-
-
 
 
 class Setpoints(threading.Thread):

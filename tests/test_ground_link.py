@@ -17,7 +17,7 @@ from firmware.ground_link import (DEFAULT_BUDGET, GroundLink, TelemetrySnapshot,
 from firmware.params_store import MAV_PARAM_TYPE_REAL32, ParamStore, firmware_param_defs
 from firmware.setpoint import SetpointLimits
 from params.gain_schema import load_gains
-from tests.netutil import texts  # noqa: E402
+from tests.netutil import receive, texts  # noqa: E402
 
 FORCE = 21196
 
@@ -71,8 +71,6 @@ def make_link(vehicle_and_gains, tmp_path):
 def decode_all(data: bytes) -> list:
     rx = mavlink.MAVLink(None, 255, 190)
     return rx.parse_buffer(data) or []
-
-
 
 
 # ============================================================================ pymavlink client over a pty
@@ -135,18 +133,6 @@ def client(make_link, monkeypatch):
             yield vehicle, conn
         finally:
             conn.close()
-
-
-def receive(conn, types, until, timeout=3.0):
-    """Messages of ``types`` until ``until(got)`` holds; fails on timeout."""
-    got, end = [], time.monotonic() + timeout
-    while time.monotonic() < end:
-        m = conn.recv_match(type=types, blocking=True, timeout=0.1)
-        if m is not None:
-            got.append(m)
-            if until(got):
-                return got
-    raise AssertionError(f"timed out waiting for {types}; got {[m.get_type() for m in got]}")
 
 
 def ack_of(conn, command, timeout=3.0):
