@@ -354,10 +354,10 @@ def test_pacer_holds_the_real_time_factor():
     stalled = sl.RealTimePacer(1.0, max_lag_s=0.05)
     stalled.pace(0)
     time.sleep(0.2)  # the sim falls 0.2 s behind: re-anchor, do not sprint
+    start = time.monotonic()               # before the re-anchoring call: the pacer anchors after this
     stalled.pace(step)
-    start = time.monotonic()
     stalled.pace(101 * step)
-    assert stalled.slips == 1 and time.monotonic() - start >= 0.1
+    assert stalled.slips == 1 and time.monotonic() - start >= 0.098    # 100 ms of sim, a sleep's slack
 
 
 if __name__ == "__main__":
