@@ -1,6 +1,7 @@
 """Small helpers the process and network tests share: free loopback ports, waiting, STATUSTEXT joining."""
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -15,6 +16,27 @@ def free_udp_port() -> int:
     port = s.getsockname()[1]
     s.close()
     return port
+
+
+def free_tcp_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextlib.contextmanager
+def bus_pair():
+    """A Zenoh hub listening on a free loopback port and a client connected to it: (hub, client, endpoint)."""
+    from params import bus
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    hub = bus.open_session(listen=[endpoint])
+    client = bus.open_session(connect=[endpoint])
+    try:
+        yield hub, client, endpoint
+    finally:
+        client.close()
+        hub.close()
 
 
 def wait_for(pred, timeout: float, what: str) -> float:

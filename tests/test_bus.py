@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import json
 import queue
-import socket
 import time
 from pathlib import Path
 
@@ -14,12 +13,7 @@ from params import bus
 from params.sensor_schema import load_sensors
 from sitl.sensors import Mocap, decode_pose
 from sitl.state import VehicleState
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from tests.netutil import bus_pair, free_tcp_port  # noqa: E402
 
 
 def own_sockets() -> set[tuple[str, str, str]]:
@@ -43,12 +37,9 @@ def own_sockets() -> set[tuple[str, str, str]]:
 
 @pytest.fixture
 def hub_and_client():
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    hub = bus.open_session(listen=[endpoint])
-    client = bus.open_session(connect=[endpoint])
-    yield hub, client, endpoint
-    client.close()
-    hub.close()
+    with bus_pair() as pair:
+        yield pair
+    hub, client, _ = pair
     assert hub.is_closed() and client.is_closed()
 
 
@@ -95,13 +86,13 @@ def test_key_expressions():
 
 def test_client_without_hub_fails_clearly():
     with pytest.raises(bus.BusError, match="is the hub running"):
-        bus.open_session(connect=[f"tcp/127.0.0.1:{free_port()}"])
+        bus.open_session(connect=[f"tcp/127.0.0.1:{free_tcp_port()}"])
 
 
 def test_sessions_use_loopback_tcp_only():
     """The sessions open no UDP socket (no multicast scouting) and only TCP on 127.0.0.1."""
     before = own_sockets()
-    port = free_port()
+    port = free_tcp_port()
     hub = bus.open_session(listen=[f"tcp/127.0.0.1:{port}"])
     client = bus.open_session(connect=[f"tcp/127.0.0.1:{port}"])
     try:

@@ -13,7 +13,6 @@ import math
 import os
 import select
 import signal
-import socket
 import struct
 import subprocess
 import sys
@@ -28,16 +27,11 @@ from pyulog import ULog
 from ground import topics
 from ground.logger import RunLogger
 from params import bus
+from tests.netutil import bus_pair, free_tcp_port  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 VEHICLE = "hquad"
 N_ARM, N_ROTOR = 2, 4
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 # ---------------------------------------------------------------------------- the fake run
@@ -112,12 +106,8 @@ UNKNOWN = ["camera/frame", "vision/target"]
 # ---------------------------------------------------------------------------- processes
 @pytest.fixture
 def hub():
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    session = bus.open_session(listen=[endpoint])
-    ground = bus.open_session(connect=[endpoint])
-    yield session, ground, endpoint
-    ground.close()
-    session.close()
+    with bus_pair() as pair:          # (the world's hub, the ground's session, endpoint)
+        yield pair
 
 
 def start_logger(out: Path, endpoint: str, timing: Path | None = None) -> subprocess.Popen:
@@ -278,7 +268,7 @@ def test_sigkill_leaves_a_readable_log_up_to_the_last_flush(hub, tmp_path):
 
 
 def test_cli_errors_are_messages_not_tracebacks(tmp_path):
-    port = free_port()     # nobody listens there
+    port = free_tcp_port()     # nobody listens there
     r = subprocess.run([sys.executable, "-m", "ground.logger", "--bus", f"tcp/127.0.0.1:{port}",
                         "--out", str(tmp_path / "x.ulg")], cwd=ROOT, capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and "logger: error:" in r.stderr and "Traceback" not in r.stderr

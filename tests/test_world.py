@@ -38,6 +38,7 @@ from params.lockstep_client import LockstepClient, LockstepError, SimulationEnde
 from sitl.lockstep import ParticipantLost
 from sitl.sensors import decode_truth
 from sitl.world import FIRMWARE_READS, FIRMWARE_WRITES, World, WorldConfig
+from tests.netutil import free_tcp_port  # noqa: E402
 
 G = 9.81
 PHYSICS_HZ = 1200
@@ -45,12 +46,6 @@ FW_HZ = 300
 GROUND_HZ = 120
 SERVO_MID_US = 1500.0      # arm servos at 0 rad (pulse range 500..2500 us <-> -90..+90 deg)
 ONE_S = 10**9
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def port_is_free(port: int) -> bool:
@@ -223,7 +218,7 @@ def make_world(vehicle, tmp_path, *, seed: int = 1, lockstep: bool = True, gust:
     cfg = WorldConfig(vehicle=vehicle, sensors=load_sensors("default"), links=load_links("default"),
                       scene=load_scene("open"), seed=seed, physics_hz=PHYSICS_HZ, lockstep=lockstep,
                       realtime_factor=1.0, lockstep_timeout_s=timeout_s,
-                      bus_listen=f"tcp/127.0.0.1:{free_port()}", dev_dir=tmp_path / "dev",
+                      bus_listen=f"tcp/127.0.0.1:{free_tcp_port()}", dev_dir=tmp_path / "dev",
                       start_position=(0.0, 0.0, 1.0), wind_mean=(0.3, 0.0, 0.0), wind_gust_std=gust)
     return World(cfg)
 
