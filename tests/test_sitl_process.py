@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.test_world import FakeFirmware, free_port, port_is_free
+from tests.netutil import free_tcp_port
+from tests.test_world import FakeFirmware, port_is_free
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -26,7 +27,7 @@ class Sitl:
     """A running ``python -m sitl`` with its run folder; stopped (killed if need be) on close."""
 
     def __init__(self, run: Path, *args: str):
-        self.run, self.bus_port = run, free_port()
+        self.run, self.bus_port = run, free_tcp_port()
         self._err = open(run.parent / f"{run.name}.stderr", "w+")
         self.proc = subprocess.Popen([sys.executable, "-m", "sitl", "--run", str(run),
                                       "--bus", f"tcp/127.0.0.1:{self.bus_port}", *args],

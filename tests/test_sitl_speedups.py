@@ -35,7 +35,7 @@ from sitl.sensors.timing import to_ns
 from sitl.state import VehicleState
 from sitl.world import World, WorldConfig
 from tests.netutil import wait_for
-from tests.test_world import free_port
+from tests.netutil import free_tcp_port
 
 F64x3 = struct.Struct("<3d")
 #: doubles whose products and sums hit the special cases: signed zeros, underflow, NaN, inf
@@ -255,7 +255,7 @@ def _fly_without_participants(vehicle, tmp_path, skip: bool):
     from sitl.plant import GRAVITY
     tmp_path.mkdir(parents=True)
     cfg = WorldConfig(vehicle=vehicle, sensors=_sensors(tmp_path), links=load_links("default"),
-                      scene=load_scene("open"), seed=3, bus_listen=f"tcp/127.0.0.1:{free_port()}",
+                      scene=load_scene("open"), seed=3, bus_listen=f"tcp/127.0.0.1:{free_tcp_port()}",
                       dev_dir=tmp_path / "dev", start_position=(0.0, 0.0, 5.0), wind_mean=(0.4, 0.0, 0.0),
                       wind_gust_std=0.3)
     with World(cfg) as world:
