@@ -76,6 +76,9 @@ GAINS = {
         "input_lag": Qty("s", 0.0, 1.0),
         "bias_feedforward": Qty("1", 0.0, 1.0, shape=(3,)),
         "feedforward_bandwidth": Qty("rad/s", 0.01, 1e4),
+        "innovation_window": Qty("1", 1, 10_000, integer=True),
+        "innovation_gate": Qty("1", 1.0, 1e9),
+        "bias_reopen": Qty("m/s^2", 0.0, 100.0),
     },
     "impedance": Optional_(IMPEDANCE),   # seed 5.4.2, the tool vehicles (params/impedance_schema.py)
 }

@@ -29,8 +29,10 @@ def _params(**kw) -> EstimatorParams:
     return EstimatorParams(**{**base, **kw})
 
 
-def _fly(seconds: float = 12.0, seed: int = 7):
-    """(t, z, true v, commanded body forces) of the synthetic circle, integrated at 2400 Hz."""
+def _fly(seconds: float = 12.0, seed: int = 7, step: tuple[float, np.ndarray] | None = None):
+    """(t, z, true v, commanded body forces) of the synthetic circle, integrated at 2400 Hz.
+
+    ``step`` = (t_s, db): from t_s on the unmodelled acceleration is BIAS + db (a payload caught)."""
     rng = np.random.default_rng(seed)
     sub = 10
     h = 1.0 / (RATE * sub)
@@ -50,6 +52,8 @@ def _fly(seconds: float = 12.0, seed: int = 7):
         for _ in range(sub):
             fy, fz = force.advance(t + h)
             acc = np.array([want[0], fy / MASS, fz / MASS - G]) + BIAS
+            if step is not None and t >= step[0]:
+                acc = acc + step[1]
             pos, vel = pos + h * vel + 0.5 * h * h * acc, vel + h * acc
             t += h
     return out
@@ -74,7 +78,8 @@ def test_kalman_velocity_beats_alpha_beta_and_finds_the_bias():
     assert std_kf < 1.5e-3, (std_kf, std_ab)
     assert std_ab > 3.0 * std_kf, (std_kf, std_ab)
     assert np.allclose(kf.bias[:2], BIAS[:2], atol=0.05), kf.bias
-    assert kf.velocity_std < 5e-3
+    assert np.all(kf.velocity_std < 5e-3)
+    assert kf.bias_reopened == [0, 0, 0]      # a consistent filter: no false alarm in 12 s
     # fed forward (low-passed b, horizontal only): the force that cancels the bias, -m b
     assert np.allclose(kf.disturbance_force(theta_H), [-MASS * BIAS[0], -MASS * BIAS[1], 0.0], atol=0.05 * MASS)
 
@@ -125,3 +130,26 @@ def test_restart_forgets_the_track():
     p, v = kf.update(5.0, [3.0, 2.0, 1.0], np.eye(3), th)
     assert np.allclose(p, [3.0, 2.0, 1.0]) and np.allclose(v, 0.0) and np.allclose(kf.bias, 0.0)
     assert np.allclose(kf.disturbance_force(th), 0.0)
+
+
+def test_a_bias_step_reopens_b_and_the_velocity_keeps_up():
+    """A payload caught at 6 s (b steps by -0.8 m/s^2 on z, the pick-up's box): the innovation test
+    re-opens z's b (and no other axis's), and 0.2-0.6 s after the step the velocity error on z stays
+    under 15 mm/s (11 measured); without the test (gate inf) the random walk lags: 75 mm/s at 0.2 s,
+    still 10 mm/s at 0.55 s.  (In the first 0.2 s the re-opened b overshoots: -29 mm/s.)"""
+    step = (6.0, np.array([0.0, 0.0, -0.8]))
+    tested = VelocityKalman(_params(innovation_window=12, innovation_gate=6.0, bias_reopen=0.3))
+    plain = VelocityKalman(_params())
+    worst = {id(tested): 0.0, id(plain): 0.0}
+    for t, z, v, f_y, f_z, f_x in _fly(seconds=7.0, step=step):
+        th = np.array([1.0 / MASS, f_x / MASS, 0.0, 0.0])
+        for kf in (tested, plain):
+            _, vk = kf.update(t, z, np.eye(3), th)
+            kf.command(t, f_y, f_z)
+            if 6.2 <= t <= 6.6:
+                worst[id(kf)] = max(worst[id(kf)], abs(vk[2] - v[2]))
+    assert tested.bias_reopened[2] >= 1 and tested.bias_reopened[:2] == [0, 0], tested.bias_reopened
+    assert plain.bias_reopened == [0, 0, 0]
+    assert worst[id(tested)] < 0.015, worst
+    assert worst[id(plain)] > 0.030, worst
+    assert tested.bias[2] == pytest.approx(BIAS[2] - 0.8, abs=0.1)

@@ -38,6 +38,16 @@ feeds it forward into the virtual force mu on the axes ``bias_feedforward`` sele
 first-order low-pass at ``feedforward_bandwidth`` (b carries the filter's noise straight into
 theta_r; the drag it compensates changes at the manoeuvre's ~1 rad/s, docs/smoothness.md).
 
+A step in b (a payload caught, a contact) is a change the random walk takes seconds to follow: the
+prediction then runs on a wrong input, the velocity estimate errs by tenths of m/s and the position
+ARC's mass adaptation waits on it.  Each axis therefore keeps its own covariance and tests its
+innovations nu = z - p_pred, the chi-square consistency test on the normalised innovation squared
+nu^2 / (P_pp + r) (mean 1 for a consistent filter; Bar-Shalom, Li and Kirubarajan, *Estimation with
+Applications to Tracking and Navigation*, 5.4 and 11.2): when its mean over the last
+``innovation_window`` samples exceeds ``innovation_gate``, the axis's b is re-opened (P_bb +=
+``bias_reopen``^2, the other entries kept, so P stays positive definite), the next samples find the
+new b, and the test starts over on that axis.  ``bias_reopened`` counts it per axis.
+
 The state starts at the first sample with v = b = 0 and P = diag(r, v0^2, b0^2)
 (``INITIAL_SPEED_STD``, ``INITIAL_BIAS_STD``).
 """
@@ -65,13 +75,17 @@ class EstimatorParams:
     input_lag: float        # s
     bias_feedforward: tuple[float, float, float] = (0.0, 0.0, 0.0)   # per axis of {e}: 1 compensates b
     feedforward_bandwidth: float = math.inf   # rad/s: the first-order low-pass of b before it is fed forward
+    innovation_window: int = 12       # samples: the innovation test's moving mean
+    innovation_gate: float = math.inf  # that mean's threshold for re-opening b (1 for a consistent filter)
+    bias_reopen: float = 0.0          # m/s^2: the std added to a re-opened b
 
     @classmethod
     def from_gains(cls, gains) -> "EstimatorParams":
         s = gains.velocity_estimator
         return cls(float(s.position_noise), float(s.accel_noise), float(s.bias_walk), float(s.input_delay),
                    float(s.input_lag), tuple(float(x) for x in s.bias_feedforward),
-                   float(s.feedforward_bandwidth))
+                   float(s.feedforward_bandwidth), int(s.innovation_window), float(s.innovation_gate),
+                   float(s.bias_reopen))
 
 
 class AppliedForce:
@@ -131,7 +145,9 @@ class VelocityKalman:
         self._feedforward = np.array(p.bias_feedforward, dtype=float)
         self._bias_slow = np.zeros(3)            # b low-passed at feedforward_bandwidth
         self._x: np.ndarray | None = None        # 3 states x 3 axes
-        self._p = np.diag([self.r, INITIAL_SPEED_STD ** 2, INITIAL_BIAS_STD ** 2])
+        self._p = self._initial_covariance()       # one 3 x 3 per axis
+        self._nis: deque[np.ndarray] = deque(maxlen=max(1, p.innovation_window))
+        self.bias_reopened = [0, 0, 0]
         self._a_prev: np.ndarray | None = None
         self._discrete: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.t: float | None = None
@@ -150,15 +166,19 @@ class VelocityKalman:
         return np.zeros(3) if self._x is None else self._x[2].copy()
 
     @property
-    def velocity_std(self) -> float:
-        """sqrt(P_vv): the filter's own account of its velocity error (m/s, each axis)."""
-        return math.sqrt(self._p[1, 1])
+    def velocity_std(self) -> np.ndarray:
+        """sqrt(P_vv) per axis: the filter's own account of its velocity error (m/s)."""
+        return np.sqrt(self._p[:, 1, 1])
+
+    def _initial_covariance(self) -> np.ndarray:
+        return np.tile(np.diag([self.r, INITIAL_SPEED_STD ** 2, INITIAL_BIAS_STD ** 2]), (3, 1, 1))
 
     def restart(self) -> None:
         """Forget the track (after a gap, ground/position_loop.py): the next sample starts it over at
         rest with the initial covariance, b and its fed-forward part at zero; the force history is kept."""
         self._x, self._a_prev, self.t = None, None, None
-        self._p = np.diag([self.r, INITIAL_SPEED_STD ** 2, INITIAL_BIAS_STD ** 2])
+        self._p = self._initial_covariance()
+        self._nis.clear()
         self._bias_slow = np.zeros(3)
 
     def disturbance_force(self, theta_hat_H) -> np.ndarray:
@@ -206,13 +226,27 @@ class VelocityKalman:
             f, gv, q = self._model(t - self.t)
             a_mean = a if self._a_prev is None else 0.5 * (a + self._a_prev)
             self._x = f @ self._x + np.outer(gv, a_mean)
-            self._p = f @ self._p @ f.T + q
-            p = self._p
-            k = p[:, 0] / (p[0, 0] + self.r)
-            self._x += np.outer(k, z - self._x[0])
-            self._p = p - np.outer(k, p[0])
+            p = f @ self._p @ f.T + q                  # (axis, 3, 3)
+            s = p[:, 0, 0] + self.r
+            nu = z - self._x[0]
+            k = p[:, :, 0] / s[:, None]                # (axis, state)
+            self._x += k.T * nu
+            self._p = p - k[:, :, None] * p[:, 0, None, :]
+            self._test_innovations(nu * nu / s)
             k_ff = 1.0 - math.exp(-self.params.feedforward_bandwidth * (t - self.t))
             self._bias_slow += k_ff * (self._x[2] - self._bias_slow)
         # before the first command there is no applied force to average with
         self._a_prev, self.t = (a if self.force.t is not None else None), t
         return self._x[0].copy(), self._x[1].copy()
+
+    def _test_innovations(self, nis: np.ndarray) -> None:
+        """The module docstring's consistency test on this sample's normalised innovations (per axis)."""
+        self._nis.append(nis)
+        if len(self._nis) < self._nis.maxlen:
+            return
+        mean = np.mean(self._nis, axis=0)
+        for axis in np.flatnonzero(mean > self.params.innovation_gate):
+            self._p[axis, 2, 2] += self.params.bias_reopen ** 2
+            self.bias_reopened[axis] += 1
+            for sample in self._nis:
+                sample[axis] = 0.0

@@ -124,6 +124,23 @@ velocity_estimator:   # the ground's Kalman filter on the mocap stream (ground/c
   input_lag: {value: 20, unit: ms, source: "the rotors' first-order time constant (params/vehicles/hquad.yaml rotors.time_constant)"}
   bias_feedforward: {value: [1, 1, 0], unit: "1", source: "design choice (docs/smoothness.md): the horizontal unmodelled acceleration (drag) enters mu; vertically the ARC adapts the mass"}
   feedforward_bandwidth: {value: 10, unit: rad/s, source: "design choice (docs/smoothness.md): b's low-pass before it enters mu; on the circle (omega_n 60) none / 20 / 10 rad/s gave thrust HF 0.12 / 0.085 / 0.081 N, position RMS 4.8 / 4.7 / 4.8 mm; 5 rad/s at omega_n 50: 0.070 N, 5.0 mm"}
+  innovation_window: {value: 12, unit: "1", source: "design choice (ground/control/velocity_estimator.py): the innovation test's mean over 0.1 s of mocap samples"}
+  innovation_gate:
+    value: 6.0
+    unit: "1"
+    source: >-
+      design choice: the mean normalised innovation squared over the window above which b is
+      re-opened. A consistent filter's mean is chi-square(12)/12, whose 1e-9 tail is 5.6. Replayed on
+      the suite's circle (seed 1) the largest window mean is 4.7 (lift-off, z), the filter's mean
+      1.0-1.2; the pick-up's catch reaches 840 (docs/smoothness.md)
+  bias_reopen:
+    value: 0.3
+    unit: m/s^2
+    source: >-
+      design choice: the std a re-opened b gets. On the pick-up (seed 3) 0.1 / 0.3 / 1.0 m/s^2 all
+      track the catch's velocity within 0.01 m/s after 0.1 s (before: 0.08 m/s behind); at 2 m/s^2
+      b follows the mocap's noise (+-7 m/s^2) and the flight is lost; 0.3 took the mass estimate's
+      settling from 1.74 s to 0.34 s (docs/smoothness.md)
 impedance:   # selective impedance control (5.18)-(5.20) in the target frame, and the force profile of Figure 5.8
   # K in {t}: X^t horizontal along the surface, Y^t up it, Z^t out of it.  C = 2 zeta sqrt(K M)
   # with M the flying mass (vehicle + arm + tool), computed by the loader.
