@@ -72,10 +72,6 @@ class AlphaBeta:
     def command(self, t: float, f_py: float, f_pz: float) -> None:
         """Model-free: the commanded force is not used (the estimator interface of PositionLoop)."""
 
-    def disturbance_force(self, theta_hat_H) -> np.ndarray:
-        """Model-free: no disturbance estimate to compensate."""
-        return np.zeros(3)
-
     def update(self, t: float, z, rot_be=None, theta_hat_H=None) -> tuple[np.ndarray, np.ndarray]:
         """(position, velocity) after the sample z taken at t; per axis on floats (the attitude and
         the ARC's estimate, which a model-based estimator takes, are not used)."""
@@ -149,8 +145,7 @@ class PositionLoop:
         self.position, self.vel, self.eta = pos, vel, euler_from_rot(r)
         out = self.arc.step(pos, vel, r, sp.pos, sp.vel, sp.acc, dt, adapt_on=adapt_on)
         self.last_output = out
-        mu = (out.mu + self.velocity.disturbance_force(out.theta_hat) if thrust is None
-              else np.array(thrust, dtype=float))
+        mu = np.array(out.mu if thrust is None else thrust, dtype=float)   # a copy: push edits it
         if push is not None:
             d, force = push
             mu += (force - float(mu @ d)) * d

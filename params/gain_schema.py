@@ -74,8 +74,6 @@ GAINS = {
         "bias_walk": Qty("m/s^2.5", 1e-6, 100.0),
         "input_delay": Qty("s", 0.0, 1.0),
         "input_lag": Qty("s", 0.0, 1.0),
-        "bias_feedforward": Qty("1", 0.0, 1.0, shape=(3,)),
-        "feedforward_bandwidth": Qty("rad/s", 0.01, 1e4),
         "innovation_window": Qty("1", 1, 10_000, integer=True),
         "innovation_gate": Qty("1", 1.0, 1e9),
         "bias_reopen": Qty("m/s^2", 0.0, 100.0),

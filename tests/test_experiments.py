@@ -57,11 +57,13 @@ def test_tunnel(runs):
 def test_pickup_mass_estimate_converges(runs):
     """The magnet catches the box from the rolled pose among the clutter, nothing else is touched,
     and once the box has left the shelf (its weight is the vehicle's: the world's
-    payload_attached_s) the mass estimate is within 5 % of the true mass within 3 s."""
+    payload_attached_s) the mass estimate is within 5 % of the true mass within 3 s (the issue's
+    threshold; 0.34 s measured, 1.74 s before the velocity filter's innovation test: the 1 s bound
+    guards that)."""
     s = launch("pickup", seed=3, out=runs / "pickup", quiet=True)
     assert s["contacts"] == 0, s
     assert s["mass_true_kg"] > s["mass_initial_kg"] + 0.1, s        # the box is held
-    assert s["mass_settle_s"] is not None and s["mass_settle_s"] <= 3.0, s
+    assert s["mass_settle_s"] is not None and s["mass_settle_s"] <= 1.0, s
     assert abs(s["mass_estimate_kg"] - s["mass_true_kg"]) <= 0.05 * s["mass_true_kg"], s
     assert s["position_rms_m"] <= 0.08, s      # the box drags on the shelf board during the retreat
 

@@ -60,7 +60,7 @@ def _fly(seconds: float = 12.0, seed: int = 7, step: tuple[float, np.ndarray] | 
 
 
 def test_kalman_velocity_beats_alpha_beta_and_finds_the_bias():
-    kf, ab = VelocityKalman(_params(bias_feedforward=(1.0, 1.0, 0.0), feedforward_bandwidth=5.0)), AlphaBeta()
+    kf, ab = VelocityKalman(_params()), AlphaBeta()
     theta_H = np.array([1.0 / MASS, 0.0, 0.0, 0.0])
     err_kf, err_ab = [], []
     for t, z, v, f_y, f_z, f_x in _fly():
@@ -80,8 +80,6 @@ def test_kalman_velocity_beats_alpha_beta_and_finds_the_bias():
     assert np.allclose(kf.bias[:2], BIAS[:2], atol=0.05), kf.bias
     assert np.all(kf.velocity_std < 5e-3)
     assert kf.bias_reopened == [0, 0, 0]      # a consistent filter: no false alarm in 12 s
-    # fed forward (low-passed b, horizontal only): the force that cancels the bias, -m b
-    assert np.allclose(kf.disturbance_force(theta_H), [-MASS * BIAS[0], -MASS * BIAS[1], 0.0], atol=0.05 * MASS)
 
 
 def test_without_the_input_model_the_bias_absorbs_the_manoeuvre():
@@ -120,7 +118,7 @@ def test_stale_samples_and_bad_params_are_refused():
 
 def test_restart_forgets_the_track():
     """After a gap (ground/position_loop.py GAP_S) the filter starts over at the new sample, at rest."""
-    kf = VelocityKalman(_params(bias_feedforward=(1.0, 1.0, 0.0), feedforward_bandwidth=5.0))
+    kf = VelocityKalman(_params())
     th = np.array([1.0 / MASS, 0.0, 0.0, 0.0])
     for k in range(120):          # moving at 1 m/s along x
         kf.update(k / RATE, [k / RATE, 0.0, 1.0], np.eye(3), th)
@@ -129,7 +127,6 @@ def test_restart_forgets_the_track():
     kf.restart()
     p, v = kf.update(5.0, [3.0, 2.0, 1.0], np.eye(3), th)
     assert np.allclose(p, [3.0, 2.0, 1.0]) and np.allclose(v, 0.0) and np.allclose(kf.bias, 0.0)
-    assert np.allclose(kf.disturbance_force(th), 0.0)
 
 
 def test_a_bias_step_reopens_b_and_the_velocity_keeps_up():

@@ -33,10 +33,11 @@ that bandwidth can sit well below an alpha-beta filter's without its lag (an alp
 filter is this filter with a_in = 0, no b and fixed gains).  A missing sample is a longer
 interval: the prediction runs on the input and the covariance grows.
 
-The horizontal b is what the position ARC's model lacks (drag, mostly): :meth:`disturbance_force`
-feeds it forward into the virtual force mu on the axes ``bias_feedforward`` selects, through a
-first-order low-pass at ``feedforward_bandwidth`` (b carries the filter's noise straight into
-theta_r; the drag it compensates changes at the manoeuvre's ~1 rad/s, docs/smoothness.md).
+b is not fed forward: the position ARC owns the disturbance (its Theta^_H2:4, (4.20)).  The filter's
+model includes R Theta^_H2:4, so b is the part the ARC has not yet adapted to; fed forward as
+-b / Theta^_H1 it cancels each change the adaptation makes (b moves by -d Theta^_H2:4 as Theta^_H2:4
+moves), the ARC loses its integral action and only its soft sliding-mode gain holds the position
+(docs/smoothness.md: on the pick-up the vehicle stood 0.1 m off its setpoint for 3 s).
 
 A step in b (a payload caught, a contact) is a change the random walk takes seconds to follow: the
 prediction then runs on a wrong input, the velocity estimate errs by tenths of m/s and the position
@@ -73,8 +74,6 @@ class EstimatorParams:
     bias_walk: float        # (m/s^2)/sqrt(s)
     input_delay: float      # s
     input_lag: float        # s
-    bias_feedforward: tuple[float, float, float] = (0.0, 0.0, 0.0)   # per axis of {e}: 1 compensates b
-    feedforward_bandwidth: float = math.inf   # rad/s: the first-order low-pass of b before it is fed forward
     innovation_window: int = 12       # samples: the innovation test's moving mean
     innovation_gate: float = math.inf  # that mean's threshold for re-opening b (1 for a consistent filter)
     bias_reopen: float = 0.0          # m/s^2: the std added to a re-opened b
@@ -83,8 +82,7 @@ class EstimatorParams:
     def from_gains(cls, gains) -> "EstimatorParams":
         s = gains.velocity_estimator
         return cls(float(s.position_noise), float(s.accel_noise), float(s.bias_walk), float(s.input_delay),
-                   float(s.input_lag), tuple(float(x) for x in s.bias_feedforward),
-                   float(s.feedforward_bandwidth), int(s.innovation_window), float(s.innovation_gate),
+                   float(s.input_lag), int(s.innovation_window), float(s.innovation_gate),
                    float(s.bias_reopen))
 
 
@@ -142,8 +140,6 @@ class VelocityKalman:
         self.q_a, self.q_b = p.accel_noise ** 2, p.bias_walk ** 2
         self.g = np.array([0.0, 0.0, -float(gravity)])
         self.force = AppliedForce(p.input_delay, p.input_lag)
-        self._feedforward = np.array(p.bias_feedforward, dtype=float)
-        self._bias_slow = np.zeros(3)            # b low-passed at feedforward_bandwidth
         self._x: np.ndarray | None = None        # 3 states x 3 axes
         self._p = self._initial_covariance()       # one 3 x 3 per axis
         self._nis: deque[np.ndarray] = deque(maxlen=max(1, p.innovation_window))
@@ -175,17 +171,10 @@ class VelocityKalman:
 
     def restart(self) -> None:
         """Forget the track (after a gap, ground/position_loop.py): the next sample starts it over at
-        rest with the initial covariance, b and its fed-forward part at zero; the force history is kept."""
+        rest with the initial covariance and b at zero; the force history is kept."""
         self._x, self._a_prev, self.t = None, None, None
         self._p = self._initial_covariance()
         self._nis.clear()
-        self._bias_slow = np.zeros(3)
-
-    def disturbance_force(self, theta_hat_H) -> np.ndarray:
-        """-b_lp / Theta^_H1 on the axes ``bias_feedforward`` selects (N, {e}; b_lp: b low-passed at
-        ``feedforward_bandwidth``): added to the virtual force mu,
-        it cancels the unmodelled acceleration the filter has found (module docstring)."""
-        return -self._feedforward * self._bias_slow / float(theta_hat_H[0])
 
     def command(self, t: float, f_py: float, f_pz: float) -> None:
         """The body force the ground sent for the sample captured at ``t`` (:class:`AppliedForce`)."""
@@ -233,8 +222,6 @@ class VelocityKalman:
             self._x += k.T * nu
             self._p = p - k[:, :, None] * p[:, 0, None, :]
             self._test_innovations(nu * nu / s)
-            k_ff = 1.0 - math.exp(-self.params.feedforward_bandwidth * (t - self.t))
-            self._bias_slow += k_ff * (self._x[2] - self._bias_slow)
         # before the first command there is no applied force to average with
         self._a_prev, self.t = (a if self.force.t is not None else None), t
         return self._x[0].copy(), self._x[1].copy()

@@ -125,8 +125,6 @@ velocity_estimator:   # the ground's Kalman filter on the mocap stream (ground/c
       (docs/smoothness.md)
   input_delay: {value: 23, unit: ms, source: "SITL's mocap-to-actuator latency p50 (sitl.json mocap_to_actuator_ms; issue 16): the force sent for a sample reaches the rotors that much after its capture"}
   input_lag: {value: 20, unit: ms, source: "the rotors' first-order time constant (params/vehicles/hquad.yaml rotors.time_constant)"}
-  bias_feedforward: {value: [1, 1, 0], unit: "1", source: "design choice (docs/smoothness.md): the horizontal unmodelled acceleration (drag) enters mu; vertically the ARC adapts the mass"}
-  feedforward_bandwidth: {value: 10, unit: rad/s, source: "design choice (docs/smoothness.md): b's low-pass before it enters mu; on the circle (omega_n 60) none / 20 / 10 rad/s gave thrust HF 0.12 / 0.085 / 0.081 N, position RMS 4.8 / 4.7 / 4.8 mm; 5 rad/s at omega_n 50: 0.070 N, 5.0 mm"}
   innovation_window: {value: 12, unit: "1", source: "design choice (ground/control/velocity_estimator.py): the innovation test's mean over 0.1 s of mocap samples"}
   innovation_gate:
     value: 6.0
