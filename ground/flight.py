@@ -30,7 +30,7 @@ from firmware.setpoint import SetpointLimits
 from params import ParamError, bus, flown_mass, load_gains, load_scene, load_vehicle, standing_height
 from params.lockstep_client import LockstepClient, LockstepError, SimulationEnded
 from params.serial_port import SerialPort
-from params.signing_key import RADIO_LINK_ID, SigningKeyError, default_key_path, open_signing
+from params.signing_key import RADIO_LINK_ID, SigningKeyError, default_key_path, load_key, open_signing
 from params.signing_key import add_arguments as add_signing_arguments
 
 from . import topics
@@ -38,6 +38,7 @@ from .control.pitch_filter import PitchFilter
 from .control.position_arc import PositionArc
 from .control.velocity_estimator import EstimatorParams, VelocityKalman
 from .experiments import ARM_AT
+from .gcs import GcsListen
 from .interactive import Interactive
 from .mocap_input import PoseInput
 from .position_loop import PositionLoop
@@ -63,9 +64,10 @@ def setpoint_finite(sp, manipulator: float) -> bool:
 class GroundFlight:
     """One vehicle's position loop, its radio and its bus topics."""
 
-    def __init__(self, vehicle, gains, experiment, radio, session, gcs_ports: tuple[int, int] | None = None,
+    def __init__(self, vehicle, gains, experiment, radio, session, gcs: GcsListen = GcsListen(),
                  with_manipulator: bool = False, scene=None, signing: Signing | None = None):
-        """``experiment``: an Experiment script, or None for the interactive scenario (a GCS flies;
+        """``experiment``: an Experiment script, or None for the interactive scenario (a GCS flies, on
+        the endpoint ``gcs`` says;
         ``with_manipulator``: the vehicle carries its arm, which the GCS then commands; ``scene``: the
         world's scene file, whose registered board a tool vehicle works on, chapter 5);
         ``signing``: the radio's MAVLink 2 signing (None: unsigned)."""
@@ -79,7 +81,7 @@ class GroundFlight:
         self.link = VehicleLink(radio, signing,
                                 thrust_total=SetpointLimits.for_vehicle(vehicle, tilt_max=math.pi).f_pz_max)
         self.interactive = None if experiment is not None else Interactive(
-            self.link, standing_height(vehicle), gcs_ports or (14550, 14540),
+            self.link, standing_height(vehicle), gcs,
             vehicle.manipulator if carries_arm else None,
             operator_work(vehicle, gains, scene) if carries_arm else None)
         self.exp = experiment if experiment is not None else self.interactive
@@ -318,7 +320,7 @@ def run_realtime(flight: GroundFlight, radio, duration: float) -> int:
 
 
 def main(argv: list[str] | None = None, make_flight=None, module: str = "ground.flight") -> int:
-    """The program.  ``make_flight(vehicle, experiment, radio, session, gcs_ports, signing)``: another family's
+    """The program.  ``make_flight(vehicle, experiment, radio, session, gcs, signing)``: another family's
     loop in place of :class:`GroundFlight` (ground/vt_flight.py's program is this one with its own)."""
     ap = argparse.ArgumentParser(prog=f"python -m {module}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--vehicle", default="hquad")
@@ -332,6 +334,11 @@ def main(argv: list[str] | None = None, make_flight=None, module: str = "ground.
     ap.add_argument("--bus", default=bus.DEFAULT_ENDPOINT, help="Zenoh endpoint of the ground bus hub")
     ap.add_argument("--gcs-ports", default="14550,14540",
                     help="scenario idle: UDP ports the PX4-persona endpoint sends to (GCS, API client)")
+    ap.add_argument("--gcs-host", default="127.0.0.1",
+                    help="scenario idle: the address the endpoint's links bind (beyond loopback they require "
+                         "MAVLink 2 signing: --gcs-signing-key)")
+    ap.add_argument("--gcs-signing-key", help="the endpoint's MAVLink 2 key file (32 bytes or 64 hex digits; "
+                                              "`arcflight signing passphrase` makes MAVProxy's and QGC's)")
     ap.add_argument("--manipulator", action="store_true",
                     help="scenario idle: the vehicle carries its 1-DOF arm (commanded with DO_SET_ACTUATOR)")
     add_signing_arguments(ap, "ground")
@@ -346,7 +353,8 @@ def main(argv: list[str] | None = None, make_flight=None, module: str = "ground.
         gains = None if make_flight is not None else load_gains(args.gains or vehicle.name, vehicle)
         exp = None if args.scenario == "idle" else build(args.scenario, args.duration, vehicle)
         scene = load_scene(args.scene) if args.scene else None
-        gcs_ports = tuple(int(p) for p in args.gcs_ports.split(","))
+        gcs = GcsListen(tuple(int(p) for p in args.gcs_ports.split(",")), args.gcs_host,
+                        load_key(args.gcs_signing_key) if args.gcs_signing_key else None)
         if not args.unsigned:
             key, state_file = open_signing(args.signing_key, args.signing_state, "ground")
             signing = Signing(key, RADIO_LINK_ID, time.time, store=state_file)
@@ -366,9 +374,9 @@ def main(argv: list[str] | None = None, make_flight=None, module: str = "ground.
         logging.getLogger("ground.radio").warning("the radio is unsigned (--unsigned): anyone on its channel "
                                                   "can command the vehicle")
     if make_flight is not None:
-        flight = make_flight(vehicle, exp, radio, session, gcs_ports, signing)
+        flight = make_flight(vehicle, exp, radio, session, gcs, signing)
     else:
-        flight = GroundFlight(vehicle, gains, exp, radio, session, gcs_ports, with_manipulator=args.manipulator,
+        flight = GroundFlight(vehicle, gains, exp, radio, session, gcs, with_manipulator=args.manipulator,
                               scene=scene, signing=signing)
     try:
         if args.lockstep:

@@ -18,7 +18,7 @@ import logging
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from .gcs import GcsEndpoint, LinkConfig
+from .gcs import GcsEndpoint, GcsListen
 from .gcs.stack_backend import StackBackend
 from .guidance import Guidance, Phase
 from .position_loop import GAP_S
@@ -46,7 +46,7 @@ class Interactive:
     guidance_class = Guidance          # a vehicle family's own (ground/vt_interactive.py)
     backend_class = StackBackend
 
-    def __init__(self, link: VehicleLink, z_ground: float, gcs_ports: tuple[int, int] = (14550, 14540),
+    def __init__(self, link: VehicleLink, z_ground: float, gcs: GcsListen = GcsListen(),
                  manipulator=None, work=None):
         """``manipulator``: the vehicle file's manipulator when the vehicle carries it, else None;
         ``work(guidance, tool)``: builds the chapter-5 mode (ground/work/operator.py) for a tool vehicle
@@ -59,8 +59,7 @@ class Interactive:
         self.work = work(self.guidance, self.tool) if work is not None else None
         self.backend = self.backend_class(self.guidance, link, self.tool,
                                           *((self.work,) if self.work is not None else ()))
-        self.endpoint = GcsEndpoint(self.backend, links=[LinkConfig("gcs", gcs_ports[0]),
-                                                         LinkConfig("api", gcs_ports[1])])
+        self.endpoint = GcsEndpoint(self.backend, links=gcs.links(), signing_key=gcs.signing_key)
         self.refusals = _Refusals()
         logging.getLogger("ground").addHandler(self.refusals)
         self._was_armed = False

@@ -34,6 +34,7 @@ from .flight import main as flight_main
 from .mocap_input import PoseInput
 from .position_loop import AlphaBeta
 from .run_clock import RunClock
+from .gcs import GcsListen
 from .vt_interactive import VtInteractive
 from .vt_link import REFERENCE_EVERY, VtVehicleLink
 from .vt_reference import Reference6, Trajectory6
@@ -53,14 +54,13 @@ class VtGroundFlight(GroundFlight):
     The H-quad's :class:`~ground.flight.GroundFlight` lends it its mocap queue, telemetry and text relay and
     its shutdown; its position loop and setpoint are not used."""
 
-    def __init__(self, vehicle, experiment, radio, session, gcs_ports: tuple[int, int] | None = None,
-                 signing=None):
+    def __init__(self, vehicle, experiment, radio, session, gcs: GcsListen = GcsListen(), signing=None):
         """``signing``: the radio's MAVLink 2 signing (None: unsigned), as the H-quad's."""
         self.v = vehicle
         self.link = VtVehicleLink(radio, signing)
         self.velocity = AlphaBeta()
         self.interactive = None if experiment is not None else VtInteractive(
-            self.link, standing_height(vehicle), gcs_ports or (14550, 14540))
+            self.link, standing_height(vehicle), gcs)
         self.exp = experiment if experiment is not None else self.interactive
         self.work = None                 # chapter 5's mode is the tool vehicles' (H-quad family) only
         self._open_bus(session, vehicle.name, (topics.VT_ESTIMATE.topic,))

@@ -22,6 +22,7 @@ import numpy as np
 
 from firmware.frames import euler_flip_yz, wrap_pi
 
+from .gcs import GcsListen
 from .gcs.stack_backend import StackBackend
 from .guidance import Guidance, Phase
 from .interactive import Interactive
@@ -124,8 +125,8 @@ class VtInteractive(Interactive):
     guidance_class = VtGuidance
     backend_class = VtStackBackend
 
-    def __init__(self, link, z_ground: float, gcs_ports: tuple[int, int] = (14550, 14540)):
-        super().__init__(link, z_ground, gcs_ports, manipulator=None)
+    def __init__(self, link, z_ground: float, gcs: GcsListen = GcsListen()):
+        super().__init__(link, z_ground, gcs, manipulator=None)
 
     def reference(self, t: float, sp: Setpoint, eta_measured) -> Reference6:
         """The 6-DOF reference of this cycle: the guidance's position ``sp`` and the attitude filter."""

@@ -57,14 +57,15 @@ def fingerprint(key: bytes) -> str:
     return "-".join(h[i:i + 4] for i in range(0, 16, 4))
 
 
-def create_key(path: str | os.PathLike, force: bool = False) -> bytes:
-    """Write a new random key to ``path`` (mode 0600; its folder made 0700 if missing); returns it.
-
-    An existing file is kept unless ``force`` (then replaced atomically)."""
+def create_key(path: str | os.PathLike, force: bool = False, key: bytes | None = None) -> bytes:
+    """Write ``key`` (default: a new random one) to ``path`` (mode 0600; its folder made 0700 if
+    missing); returns it.  An existing file is kept unless ``force`` (then replaced atomically)."""
     path = Path(path)
     if path.exists() and not force:
         raise SigningKeyError(f"{path}: a key exists already (--force replaces it; both ends then need the new one)")
-    key = os.urandom(KEY_LEN)
+    if key is not None and len(key) != KEY_LEN:
+        raise SigningKeyError(f"{path}: a key is {KEY_LEN} bytes, got {len(key)}")
+    key = os.urandom(KEY_LEN) if key is None else bytes(key)
     try:
         path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")

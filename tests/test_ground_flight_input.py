@@ -26,6 +26,7 @@ from pymavlink.dialects.v20 import common as M
 from ground import topics
 from ground.experiments import build
 from ground.flight import MOCAP_HOLD_S, GroundFlight
+from ground.gcs import GcsListen
 from params import load_gains, standing_height
 from params.mavlink_dialect import dialect
 from tests.fakes.ports import FakePort
@@ -44,12 +45,12 @@ def pose_payload(t: float, position, quat=(1.0, 0.0, 0.0, 0.0), seq: int = 0, fl
 class Rig:
     """GroundFlight for ``scenario`` (None: interactive) on a bus client, its radio in memory."""
 
-    def __init__(self, vehicle, scenario: str | None, gcs_ports=None):
+    def __init__(self, vehicle, scenario: str | None, gcs: GcsListen = GcsListen()):
         self._bus = bus_pair()
         _, client, _ = self._bus.__enter__()
         self.port = FakePort()
         exp = build(scenario, None, vehicle) if scenario else None
-        self.flight = GroundFlight(vehicle, load_gains("hquad", vehicle), exp, self.port, client, gcs_ports)
+        self.flight = GroundFlight(vehicle, load_gains("hquad", vehicle), exp, self.port, client, gcs)
         self.parser = dialect().MAVLink(None)
         self.parser.robust_parsing = True
         self.run_times: list[float] = []
@@ -211,7 +212,7 @@ def test_interactive_endpoint_runs_on_the_ground_clock_through_a_mocap_dropout(v
     listener = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     listener.bind(("127.0.0.1", gcs))
     listener.setblocking(False)
-    r = Rig(vehicle, None, gcs_ports=(gcs, api))
+    r = Rig(vehicle, None, gcs=GcsListen((gcs, api)))
     mav = M.MAVLink(None)
     mav.robust_parsing = True
 

@@ -9,14 +9,14 @@ See docs/gcs.md.  Typical use (the ground loop polls it itself: ground/interacti
 """
 from ground.gcs.backend import Battery, Health, VehicleBackend, VehicleStatus
 from ground.gcs.config import PersonaConfig
-from ground.gcs.endpoint import API_PORT, GCS_PORT, PX4_SITL_LINKS, GcsEndpoint, LinkConfig, PollThread
+from ground.gcs.endpoint import API_PORT, GCS_PORT, PX4_SITL_LINKS, GcsEndpoint, GcsListen, LinkConfig, PollThread
 from ground.gcs.px4_persona import Px4Persona
 from ground.px4 import (AUTO_LAND, AUTO_LOITER, AUTO_TAKEOFF, OFFBOARD, AutoSubMode, MainMode, custom_mode,
                         decode_custom_mode, mode_name)
 
 __all__ = [
     "API_PORT", "AUTO_LAND", "AUTO_LOITER", "AUTO_TAKEOFF", "AutoSubMode", "Battery",
-    "GCS_PORT", "GcsEndpoint", "Health", "LinkConfig", "MainMode", "OFFBOARD", "PX4_SITL_LINKS",
+    "GCS_PORT", "GcsEndpoint", "GcsListen", "Health", "LinkConfig", "MainMode", "OFFBOARD", "PX4_SITL_LINKS",
     "PersonaConfig", "PollThread", "Px4Persona", "VehicleBackend", "VehicleStatus", "custom_mode",
     "decode_custom_mode", "mode_name",
 ]

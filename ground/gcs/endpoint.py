@@ -13,6 +13,13 @@ to :class:`~ground.gcs.px4_persona.Px4Persona`; its replies go back to the sende
 STATUSTEXTs to everyone.  Telemetry streams per link at the persona's default rates, changed by
 SET_MESSAGE_INTERVAL on that link.
 
+A link that listens beyond loopback requires MAVLink 2 signing (DESIGN.md, "Security";
+ground/endpoint_signing.py): every frame it sends is signed with the endpoint's key, and a message it
+receives unsigned, wrongly signed or replayed is dropped and counted (GCS_REJECT) before it is
+routed or acted on.  On loopback a link is unsigned, as PX4 SITL's (MAVSDK has no signing), unless
+its :class:`LinkConfig` asks for signing.  :class:`GcsListen` is what a program's options say:
+the ports, the host the links bind and the signing key.
+
 Nothing here reads a clock: :meth:`GcsEndpoint.poll` takes `now`; :class:`PollThread` is the
 small helper that calls it (and e.g. a simulated backend's step) from a thread at a fixed rate, for
 when the ground loop does not drive it itself.
@@ -23,11 +30,12 @@ import logging
 import socket
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from ground.endpoint_signing import EndpointSigning, is_loopback, link_signing
 from ground.gcs.backend import VehicleBackend
 from ground.gcs.config import PersonaConfig
 from ground.gcs.px4_persona import Px4Persona
@@ -42,11 +50,40 @@ MAX_PEERS = 8           # addresses a link answers besides its default remote
 
 @dataclass(frozen=True)
 class LinkConfig:
-    """One UDP link: bound on (host, bind_port) (0 = any free port), default remote port."""
+    """One UDP link: bound on (host, bind_port) (0 = any free port), default remote port.
+
+    ``signing``: None requires MAVLink 2 signing when ``host`` is beyond loopback; True or False
+    requires it or not whatever the host (ground/endpoint_signing.link_signing)."""
     name: str
     remote_port: int
     bind_port: int = 0
     host: str = "127.0.0.1"
+    signing: bool | None = None
+
+    @property
+    def remote_host(self) -> str:
+        """Where the default remote is: the bound host, or loopback for a wildcard bind (0.0.0.0)."""
+        return "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
+
+
+@dataclass(frozen=True)
+class GcsListen:
+    """A program's endpoint options: the default remote ports (GCS, API client), the host both links
+    bind, and the signing key (32 bytes; required beyond loopback: ValueError here, where a program's
+    options are checked, not when its endpoint opens)."""
+    ports: tuple[int, int] = (14550, 14540)
+    host: str = "127.0.0.1"
+    signing_key: bytes | None = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if len(self.ports) != 2 or not all(0 < p < 65536 for p in self.ports):
+            raise ValueError(f"GCS ports: two UDP ports (GCS, API client), got {self.ports}")
+        if not is_loopback(self.host) and self.signing_key is None:
+            raise ValueError(f"a GCS endpoint listening on {self.host} (beyond loopback) requires MAVLink 2 "
+                             f"signing: give it --gcs-signing-key, or listen on 127.0.0.1")
+
+    def links(self) -> tuple[LinkConfig, LinkConfig]:
+        return (LinkConfig("gcs", self.ports[0], host=self.host), LinkConfig("api", self.ports[1], host=self.host))
 
 
 #: PX4 SITL's layout: GCS link bound on 18570 -> 14550, API/offboard link 14580 -> 14540.
@@ -54,8 +91,10 @@ PX4_SITL_LINKS = (LinkConfig("gcs", GCS_PORT, 18570), LinkConfig("api", API_PORT
 
 
 class _Link:
-    def __init__(self, cfg: LinkConfig, sysid: int, compid: int, peer_timeout_s: float):
+    def __init__(self, cfg: LinkConfig, sysid: int, compid: int, peer_timeout_s: float,
+                 signing: EndpointSigning | None = None):
         self.cfg = cfg
+        self.signing = signing
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((cfg.host, cfg.bind_port))
         self.sock.setblocking(False)
@@ -75,7 +114,7 @@ class _Link:
         """The default remote (a listen-only GCS's port) and every address heard from recently."""
         for addr in [a for a, t in self.peers.items() if now - t > self.peer_timeout_s]:
             del self.peers[addr]
-        default = (self.cfg.host, self.cfg.remote_port)
+        default = (self.cfg.remote_host, self.cfg.remote_port)
         return [default, *(a for a in self.peers if a != default)]
 
     def hear(self, addr, now: float) -> None:
@@ -90,6 +129,10 @@ class _Link:
         return any(s == system and component in (0, c) for s, c in self.seen)
 
     def send_bytes(self, buf: bytes, addrs) -> None:
+        """``buf`` to each of ``addrs``, signed first on a signing link (a routed frame signed by its
+        sender goes as it came)."""
+        if self.signing is not None:
+            buf = self.signing.sign(buf)
         for addr in addrs:
             try:
                 self.sock.sendto(buf, addr)
@@ -116,9 +159,14 @@ class GcsEndpoint:
     """MAVLink UDP endpoint presenting `backend` as a PX4 autopilot; drive it with :meth:`poll`."""
 
     def __init__(self, backend: VehicleBackend, links=PX4_SITL_LINKS,
-                 config: PersonaConfig = PersonaConfig(), peer_timeout_s: float = 5.0):
+                 config: PersonaConfig = PersonaConfig(), peer_timeout_s: float = 5.0,
+                 signing_key: bytes | None = None):
+        """``signing_key``: the links' MAVLink 2 key (ValueError for a link that requires signing
+        without one); each link signs as its own link id (1, 2, ...)."""
+        signing = [link_signing(c.host, signing_key, i + 1, mavlink.mavlink_map, require=c.signing)
+                   for i, c in enumerate(links)]            # all checked before a socket is bound
         self.persona = Px4Persona(backend, config)
-        self.links = [_Link(c, config.sysid, config.compid, peer_timeout_s) for c in links]
+        self.links = [_Link(c, config.sysid, config.compid, peer_timeout_s, s) for c, s in zip(links, signing)]
         self._waiting: list[tuple] = []      # (link, address, pending, finish): answers the vehicle owes
 
     @property
@@ -141,6 +189,9 @@ class GcsEndpoint:
                     continue
                 for msg in msgs:
                     if msg.get_type() == "BAD_DATA":
+                        continue
+                    if lk.signing is not None and lk.signing.accept(msg):
+                        self.persona.counters.rejected += 1     # unsigned, wrongly signed or replayed
                         continue
                     if msg.get_srcSystem() in (0, self.persona.config.sysid):
                         self.persona.counters.rejected += 1     # not a client: a spoof of this vehicle

@@ -311,13 +311,16 @@ class SimClock:
 
 
 @contextlib.contextmanager
-def fake_vehicle(sim: SimClock | None = None, rate_hz: float = 200.0):
+def fake_vehicle(sim: SimClock | None = None, rate_hz: float = 200.0, signing_key: bytes | None = None):
     """A :class:`FakeBackend` behind a :class:`~ground.gcs.endpoint.GcsEndpoint` sending to two free
     loopback ports (a client listens with ``udpin:127.0.0.1:<port>``), polled by a thread: in wall-clock
-    time, or in ``sim``'s.  Yields ``(fake, endpoint, gcs_port, api_port)``."""
+    time, or in ``sim``'s; with ``signing_key`` both links require MAVLink 2 signing, as beyond
+    loopback.  Yields ``(fake, endpoint, gcs_port, api_port)``."""
     gcs_port, api_port = free_udp_port(), free_udp_port()
     fake = FakeBackend()
-    endpoint = GcsEndpoint(fake, links=[LinkConfig("gcs", gcs_port), LinkConfig("api", api_port)])
+    signed = signing_key is not None
+    endpoint = GcsEndpoint(fake, links=[LinkConfig("gcs", gcs_port, signing=signed),
+                                        LinkConfig("api", api_port, signing=signed)], signing_key=signing_key)
     thread = (PollThread(fake.step, endpoint.poll, rate_hz=rate_hz) if sim is None
               else PollThread(fake.step, endpoint.poll, sim.mark, rate_hz=rate_hz, clock=sim.now))
     thread.start()
