@@ -5,10 +5,10 @@ family         gains (params/gains/)      parameters            loop            
 =============  =========================  ====================  ===========================  ====================
 hquad          params.load_gains          firmware_param_defs   firmware.app.Firmware        MaestroActuators
 vector_thrust  load_vt_gains              vt_param_defs         VectorThrustFirmware         VtMaestroActuators
+quad           load_quad_gains            common_param_defs     QuadFirmware                 QuadMaestroActuators
 =============  =========================  ====================  ===========================  ====================
 
-The fixed-rotor ``quad`` of the rig (seed 3.4) flies in tools/rig_sim.py, not with this firmware:
-:func:`parts` refuses it with the reason.
+The quad's cascaded-PID gains are the gains file's (no live parameters of their own).
 """
 from __future__ import annotations
 
@@ -50,5 +50,15 @@ def parts(vehicle, gains_name: str | None = None) -> FamilyParts:
             raise ParamError(f"gains '{gains_name}': they are for vehicle '{gains.vehicle}', not '{vehicle.name}'")
         return FamilyParts(gains, vt_param_defs(vehicle, gains), VectorThrustFirmware,
                            lambda port, v, with_manipulator=False: VtMaestroActuators(port, v))
+    if fam == "quad":
+        from params.quad_gains_schema import load_quad_gains
+        from .params_store import common_param_defs
+        from .quad_firmware import QuadFirmware
+        from .quad_outputs import QuadMaestroActuators
+        gains = load_quad_gains(gains_name or vehicle.name)
+        if gains.vehicle != vehicle.name:
+            raise ParamError(f"gains '{gains_name}': they are for vehicle '{gains.vehicle}', not '{vehicle.name}'")
+        return FamilyParts(gains, common_param_defs(), QuadFirmware,
+                           lambda port, v, with_manipulator=False: QuadMaestroActuators(port, v))
     raise ParamError(f"vehicle '{vehicle.name}': family '{fam}' does not fly with this firmware "
-                     f"(hquad and vector_thrust do; the rig's quad flies in tools/rig_sim.py)")
+                     f"(hquad, vector_thrust and quad do)")

@@ -43,6 +43,7 @@ YAW_SCALE = 1e-4             # rad
 FLAG_YAW_VALID = mavlink.ARCFLIGHT_VT_YAW_VALID
 FLAG_SATURATED = mavlink.ARCFLIGHT_VT_SATURATED
 FLAG_ADAPT = mavlink.ARCFLIGHT_VT_ADAPT
+FLAG_ATTITUDE = mavlink.ARCFLIGHT_VT_ATTITUDE     # a quadcopter's reference: roll, pitch held (firmware/quad_uplink.py)
 
 MAX_STAMP_AGE = 0.5          # s: an older (or future) sample time is not believed
 PREDICT_MAX_S = 0.1          # s: the state is predicted at most this far (firmware/vt_predict.py)
@@ -81,6 +82,7 @@ class VtReference:
     chi: np.ndarray
     chi_dot: np.ndarray
     chi_ddot: np.ndarray
+    attitude: bool = False       # flag ATTITUDE (a quadcopter's attitude mode; a vector-thrust vehicle ignores it)
 
     def at(self, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(chi_d, chi_d', chi_d'') at ``now``, constant acceleration from ``t``; beyond REFERENCE_HOLD_S
@@ -145,7 +147,8 @@ def decode_reference(msg, t_rx: float, limits: VtLimits) -> tuple[VtReference | 
     chi = np.concatenate([_scaled(msg.lambda_d, POSITION_SCALE), eta])
     chi_dot = np.concatenate([_scaled(msg.lambda_d_dot, VELOCITY_SCALE), _scaled(msg.eta_d_dot, ETA_DOT_SCALE)])
     chi_ddot = np.concatenate([_scaled(msg.lambda_d_ddot, ACCEL_SCALE), _scaled(msg.eta_d_ddot, ETA_DDOT_SCALE)])
-    return VtReference(t_rx=t_rx, t=t, seq=msg.seq, chi=chi, chi_dot=chi_dot, chi_ddot=chi_ddot), "", stamp_ok
+    return VtReference(t_rx=t_rx, t=t, seq=msg.seq, chi=chi, chi_dot=chi_dot, chi_ddot=chi_ddot,
+                       attitude=bool(msg.flags & FLAG_ATTITUDE)), "", stamp_ok
 
 
 class VtUplink:

@@ -68,8 +68,9 @@ class VtVehicleLink(VehicleLink):
         self._state_seq += 1
         return n
 
-    def send_reference(self, t: float, chi, chi_dot, chi_ddot) -> int:
-        """ARCFLIGHT_VT_REFERENCE: chi_d and its derivatives at ``t`` (our clock); the yaw wrapped into [-pi, pi]."""
+    def send_reference(self, t: float, chi, chi_dot, chi_ddot, attitude: bool = False) -> int:
+        """ARCFLIGHT_VT_REFERENCE: chi_d and its derivatives at ``t`` (our clock); the yaw wrapped into [-pi, pi];
+        ``attitude``: flag ATTITUDE (a quadcopter's attitude mode, firmware/quad_uplink.py)."""
         chi = np.asarray(chi, dtype=float).copy()
         chi[5] = math.remainder(chi[5], 2.0 * math.pi)
         fields, clamped = [], False
@@ -81,7 +82,8 @@ class VtVehicleLink(VehicleLink):
             clamped |= c
         self.clamped += clamped
         n = self._send(self.d.MAVLink_arcflight_vt_reference_message, self._vehicle_us(t), *fields,
-                       vt.FLAG_SATURATED if clamped else 0, self._ref_seq & 0xFF)
+                       (vt.FLAG_SATURATED if clamped else 0) | (vt.FLAG_ATTITUDE if attitude else 0),
+                       self._ref_seq & 0xFF)
         self._ref_seq += 1
         return n
 

@@ -18,6 +18,7 @@
       <entry value="1" name="ARCFLIGHT_VT_YAW_VALID"><description>yaw_mocap holds a fresh motion-capture yaw.</description></entry>
       <entry value="2" name="ARCFLIGHT_VT_SATURATED"><description>A field was beyond its encodable range: the message must not be used.</description></entry>
       <entry value="4" name="ARCFLIGHT_VT_ADAPT"><description>The vehicle is airborne: the onboard ARC may adapt its estimates.</description></entry>
+      <entry value="8" name="ARCFLIGHT_VT_ATTITUDE"><description>ARCFLIGHT_VT_REFERENCE of a quadcopter (family quad, seed 3.4): its roll and pitch are held and x, y are free (the teleop's attitude mode); without it x, y are held and roll, pitch are 0.</description></entry>
     </enum>
     <enum name="MAV_CMD">
       <entry value="50130" name="MAV_CMD_ARCFLIGHT_WORK_TARGET" hasLocation="false" isDestination="false">
