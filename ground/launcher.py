@@ -36,7 +36,7 @@ from pathlib import Path
 from params.signing_key import SigningKeyError, create_key, load_key
 
 from .experiments import scenario_vehicle
-from .scenarios import SCENARIOS, build, ground_program
+from .scenarios import SCENARIOS, build, ground_program, is_rig_scenario
 
 PY = sys.executable
 SIGNING_KEY_ENV = "ARCFLIGHT_SIGNING_KEY"
@@ -196,6 +196,10 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
     companion computer on serial adapters) and is not started here.  ``signing_key``: the radio's
     key file (default: $ARCFLIGHT_SIGNING_KEY, else one made for the run; a firmware that runs
     elsewhere must be given the same key)."""
+    if is_rig_scenario(scenario):                       # seed 3.4: the vehicle on the robot arm
+        from .rig_launch import launch_rig
+        return launch_rig(scenario, seed, duration, out, gui, realtime, vehicle, quiet, signing_key, links,
+                          sensors, gains)
     vehicle = vehicle or scenario_vehicle(scenario)     # chapter 5's scenarios fly a tool vehicle
     exp = build(scenario, duration, vehicle)
     out = out or default_run_dir(scenario)

@@ -103,7 +103,7 @@ class VtGroundFlight(GroundFlight):
             sp = self.interactive.step(now, pose["position"], velocity, eta, self.link.view.omega)
             ref = self.interactive.reference(now, sp, eta)
         else:
-            ref = experiment_reference(self.exp, run_t)
+            ref = self.reference(run_t)
         if self.z_start is None:
             self.z_start = float(pose["position"][2])
         airborne = pose["position"][2] > self.z_start + ADAPT_ABOVE
@@ -111,7 +111,7 @@ class VtGroundFlight(GroundFlight):
             airborne = False
         self.link.send_state(t_cap, position, velocity, float(eta[2]), adapt=airborne)
         if self.seq % REFERENCE_EVERY == 0:
-            self.link.send_reference(t_cap, ref.chi, ref.chi_dot, ref.chi_ddot)
+            self.link.send_reference(t_cap, ref.chi, ref.chi_dot, ref.chi_ddot, attitude=ref.attitude)
         self.link.heartbeat(now)
         self._publish(now, pose["t_ns"], ref, airborne)
         self.seq += 1
@@ -119,6 +119,10 @@ class VtGroundFlight(GroundFlight):
         if self.interactive is not None:
             self.interactive.backend.ground_cycles.record(cycle_us)
         self._publish_timing(now, cycle_us, (now - t_cap) * 1e3)
+
+    def reference(self, run_t: float) -> Reference6:
+        """The experiment's reference at run time ``run_t`` (the quadcopter's loop, ground/quad_flight.py, has its own)."""
+        return experiment_reference(self.exp, run_t)
 
     def _publish_timing(self, now: float, cycle_us: float, mocap_age_ms: float) -> None:
         """The H-quad's timing fields; this loop has no position loop to restart."""

@@ -35,6 +35,7 @@ class Reference6:
     chi: np.ndarray
     chi_dot: np.ndarray
     chi_ddot: np.ndarray
+    attitude: bool = False      # a quadcopter's attitude mode (flag ATTITUDE, firmware/quad_uplink.py)
 
     @classmethod
     def from_setpoint(cls, sp: Setpoint, pitch: Sequence[float] = (0.0, 0.0, 0.0)) -> "Reference6":

@@ -94,14 +94,3 @@ class QuadFirmwareFlight:
             p.step()
         return {k: np.array(v) for k, v in log.items()}
 
-
-def step_metrics(t: np.ndarray, y: np.ndarray, t_step: float, y0: float, y1: float, band: float = 0.02) -> dict:
-    """Overshoot (fraction of the step) and the 2 % settling time (s after ``t_step``) of ``y``."""
-    after = t >= t_step
-    span = y1 - y0
-    e = (y[after] - y0) / span
-    overshoot = max(0.0, float(e.max()) - 1.0)
-    outside = np.nonzero(np.abs(e - 1.0) > band)[0]
-    settle = float(t[after][outside[-1] + 1] - t_step) if outside.size and outside[-1] + 1 < e.size else (
-        0.0 if not outside.size else float("inf"))
-    return {"overshoot": overshoot, "settling_s": settle}

@@ -21,8 +21,9 @@ from firmware.allocation.quad_mixer import QuadMixer
 from firmware.commander import Mode
 from firmware.control.quad_pid import QuadSetpoint
 from firmware.quad_uplink import reference_of, setpoint_of
+from ground.rig.metrics import step_metrics
 
-from .quad_firmware_harness import QuadFirmwareFlight, step_metrics
+from .quad_firmware_harness import QuadFirmwareFlight
 
 OVERSHOOT_MARGIN = 0.05          # fraction of the step beyond the model's
 SETTLING_MARGIN_S = 0.6

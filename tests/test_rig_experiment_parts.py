@@ -85,7 +85,8 @@ def test_every_scenarios_figures_are_written(tmp_path):
          "storage": np.zeros(n), "storage_rate": np.zeros(n), "dissipation": np.zeros(n)}
     region = load_region("iiwa14")
     expected = {"rig-damping": {"fig_3_6.png"}, "rig-compensation": {"fig_3_6.png"},
-                "rig-teleop": {"fig_3_7.png", "fig_3_8.png", "fig_3_9.png"}, "rig-motor-failure": {"fig_3_10.png"}}
+                "rig-teleop": {"fig_3_7.png", "fig_3_8.png", "fig_3_9.png"}, "rig-motor-failure": {"fig_3_10.png"},
+                "rig-hover": {"fig_3_6.png"}, "rig-step": {"fig_3_6.png"}}
     for name in SCENARIOS:
         out = tmp_path / name
         out.mkdir()

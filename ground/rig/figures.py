@@ -136,10 +136,11 @@ def fig_3_storage(path: Path, a: dict) -> Path:
 
 
 def save_all(out: Path, scenario: str, a: dict, region, stop_t: float | None) -> list[Path]:
-    """The figures of one scenario's run into ``out``."""
+    """The figures of one scenario's run into ``out`` (the storage function's when ``a`` has the controller's
+    ``storage``: the one-process harness's runs; a launched run's truth has none)."""
     out = Path(out)
-    paths = [fig_3_storage(out / "fig_3_storage.png", a)]
-    if scenario in ("rig-damping", "rig-compensation"):
+    paths = [fig_3_storage(out / "fig_3_storage.png", a)] if "storage" in a else []
+    if scenario in ("rig-damping", "rig-compensation", "rig-hover", "rig-step"):
         paths.append(fig_3_6(out / "fig_3_6.png", {scenario: a}))
     elif scenario == "rig-teleop":
         from .scenarios import scripted_pad

@@ -100,3 +100,18 @@ def run_fields(run, scenario: str, region) -> dict:
     return {"scenario": scenario, **summary_fields(a["t"] - t0, a["force"], a["torque"], a["position"], region, events,
                                                    SCENARIOS[scenario].score_from, contacts, score_to=stop,
                                                    eta=a["eta"])}
+
+
+def step_metrics(t, y, t_step: float, y0: float, y1: float, band: float = 0.02) -> dict:
+    """The step from ``y0`` to ``y1`` at ``t_step`` in the samples ``y(t)``: ``overshoot`` (a fraction of the
+    step, 0 if none) and ``settling_s``, after ``t_step`` the last time ``y`` is outside ``band`` of the step
+    around ``y1`` (inf if it ends outside)."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    after = t >= t_step
+    e = (y[after] - y0) / (y1 - y0)
+    overshoot = max(0.0, float(e.max()) - 1.0)
+    outside = np.nonzero(np.abs(e - 1.0) > band)[0]
+    if not outside.size:
+        return {"overshoot": overshoot, "settling_s": 0.0}
+    last = outside[-1] + 1
+    return {"overshoot": overshoot, "settling_s": float(t[after][last] - t_step) if last < e.size else float("inf")}

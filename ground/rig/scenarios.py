@@ -11,6 +11,10 @@ rig-teleop         6-DOF teleop (Figure 3.7) from a scripted Xbox pad (:data:`TE
 rig-motor-failure  hover in the teleop's attitude mode (sticks centred) for 2 s, then rotors 1 and 4
                    (the +Y^b side) at half speed, a quarter of their thrust: the vehicle drifts to
                    +y, the safety module stops the arm at the region's +y face and cuts the motors
+rig-hover          position hold at the start pose; (3.8), engaged at 0.5 s (the launcher's vehicle
+                   arms first, over its radio)
+rig-step           the same, then steps of the position setpoint (:data:`STEPS`: z, then x): the
+                   vehicle's cascade (its step response) seen through the rig; (3.8)
 =================  ===========================================================================
 
 The motor fault is plain data (rotor, speed fraction, from when) for the SITL side to
@@ -56,6 +60,19 @@ def scripted_pad(t: float) -> RawInput:
     return RawInput(t=t, source="gamepad", **sticks)
 
 
+#: rig-step's setpoint steps: (from t, dx, dy, dz) off the start pose, m (inside the iiwa14 region)
+STEPS: tuple[tuple[float, float, float, float], ...] = ((3.0, 0.0, 0.0, 0.05), (6.0, 0.05, 0.0, 0.05))
+
+
+def step_offset(t: float) -> tuple[float, float, float]:
+    """rig-step's offset of the setpoint from the start at time ``t`` (the last step begun)."""
+    offset = (0.0, 0.0, 0.0)
+    for t0, *d in STEPS:
+        if t >= t0:
+            offset = tuple(d)
+    return offset
+
+
 @dataclass(frozen=True)
 class MotorFault:
     rotor: int               # 1-based, the vehicle file's numbering
@@ -69,7 +86,7 @@ class RigScenario:
     compensation: bool
     duration: float          # s
     score_from: float        # s: the residual wrench is scored after take-off
-    kind: str                # "ramp-sine", "teleop" or "hover"
+    kind: str                # "ramp-sine", "teleop", "hover" (attitude mode), "hold" or "step" (position)
     motor_faults: tuple[MotorFault, ...] = ()
     engage_at: float = 0.0
 
@@ -84,6 +101,13 @@ class RigScenario:
                 z, vz, az = ref(t)
                 return QuadSetpoint(z=z, vz=vz, az=az, yaw=0.0, xy=(x0, y0))
             return ramp_sine
+        if self.kind in ("hold", "step"):
+            steps = self.kind == "step"
+
+            def hold(t: float) -> QuadSetpoint:
+                dx, dy, dz = step_offset(t) if steps else (0.0, 0.0, 0.0)
+                return QuadSetpoint(z=z0 + dz, yaw=0.0, xy=(x0 + dx, y0 + dy))
+            return hold
         teleop = teleop or load_teleop("xbox")
         mapper = TeleopMapper(teleop)
         rig_teleop = RigTeleop(teleop, gains.teleop.tilt_max, z0)
@@ -101,7 +125,10 @@ SCENARIOS: dict[str, RigScenario] = {s.name: s for s in (
     RigScenario("rig-teleop", compensation=True, duration=13.0, score_from=1.0, kind="teleop"),
     RigScenario("rig-motor-failure", compensation=True, duration=5.0, score_from=1.0, kind="hover",
                 motor_faults=(MotorFault(1, 0.5, 2.0), MotorFault(4, 0.5, 2.0))),
+    RigScenario("rig-hover", compensation=True, duration=8.0, score_from=2.0, kind="hold", engage_at=0.5),
+    RigScenario("rig-step", compensation=True, duration=10.0, score_from=2.0, kind="step", engage_at=0.5),
 )}
 
-SHORT_DURATION = {"rig-damping": 6.0, "rig-compensation": 6.0, "rig-teleop": 9.0, "rig-motor-failure": 5.0}
+SHORT_DURATION = {"rig-damping": 6.0, "rig-compensation": 6.0, "rig-teleop": 9.0, "rig-motor-failure": 5.0,
+                  "rig-hover": 4.0, "rig-step": 5.0}
 """The make-test versions' lengths (s)."""
