@@ -23,7 +23,7 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 sitl: $(STAMP)
-	$(PY) -m ground sitl --vehicle $(VEHICLE) --scenario $(SCENARIO) --seed $(SEED) \
+	$(PY) -m ground sitl --vehicle $(if $(filter rig-%,$(SCENARIO)),quad,$(VEHICLE)) --scenario $(SCENARIO) --seed $(SEED) \
 	  $(if $(DURATION),--duration $(DURATION)) $(if $(OUT),--out $(OUT)) \
 	  $(if $(filter 1,$(GUI)),--gui)
 
@@ -66,10 +66,14 @@ deploy: $(STAMP)
 hil: $(STAMP)
 	$(PY) -m tools.hil $(if $(DURATION),--duration $(DURATION))
 
-# seed 3.4's robot-arm rig experiments at full length, in one process until phase 2 wires the rig
-# into the launcher (tools/rig_experiments.py; run folders under runs/rig/)
+# seed 3.4's robot-arm rig experiments at full length: in one process (tools/rig_experiments.py, with
+# (A) beside (B); run folders under runs/rig/), then each through the launcher as separate programs
+# (the quad's firmware on the radio, python -m ground.rig; make sitl SCENARIO=rig-...)
+RIG_SCENARIOS := rig-damping rig-compensation rig-teleop rig-motor-failure rig-hover rig-step
 rig-experiments: $(STAMP)
 	$(PY) -m tools.rig_experiments --seed $(SEED) $(if $(OUT),--out $(OUT))
+	@for s in $(RIG_SCENARIOS); do \
+	  echo "== $$s (launcher)"; $(PY) -m ground sitl --vehicle quad --scenario $$s --seed $(SEED) || exit 1; done
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

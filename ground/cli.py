@@ -23,7 +23,7 @@ from .mavlink_client import (DEFAULT_URL, EXIT_INTERRUPTED, EXIT_NO_VEHICLE, EXI
                              Vehicle, tool_actuators, tool_limits)
 
 EXAMPLES = {
-    "sitl": "arcflight sitl --scenario circle --seed 3\n  arcflight sitl --vehicle vt3 --scenario spiral   # seed 2.5\n  arcflight sitl --scenario idle --realtime 1   # a world waiting for MAVSDK/MAVProxy\n  arcflight sitl --scenario idle --scene board --manipulator   # fly the drilling by hand",
+    "sitl": "arcflight sitl --scenario circle --seed 3\n  arcflight sitl --vehicle vt3 --scenario spiral   # seed 2.5\n  arcflight sitl --scenario idle --realtime 1   # a world waiting for MAVSDK/MAVProxy\n  arcflight sitl --scenario rig-step   # seed 3.4: the quad on the robot arm (vehicle quad)\n  arcflight sitl --scenario idle --scene board --manipulator   # fly the drilling by hand",
     "status": "arcflight status            # live, Ctrl-C to stop\n  arcflight status --once --json",
     "arm": "arcflight arm\n  arcflight arm --force",
     "disarm": "arcflight disarm",
@@ -43,6 +43,8 @@ EXAMPLES = {
 def cmd_sitl(args) -> int:
     """A run of the world and the programs; SIGTERM stops them all as Ctrl-C does (exit 130)."""
     from .launcher import EXIT_RUN_FAILED, launch, sigterm_as_interrupt
+    from .rig_launch import launch_rig
+    from .scenarios import is_rig_scenario
     if args.scenario == "idle":
         from .launcher import launch_idle
         ports = tuple(int(p) for p in args.gcs_ports.split(","))
@@ -52,8 +54,9 @@ def cmd_sitl(args) -> int:
     if getattr(args, "scene", None) is not None or getattr(args, "manipulator", False):
         raise CliError("--scene and --manipulator are for --scenario idle (an experiment has its own)")
     with sigterm_as_interrupt():
-        summary = launch(args.scenario, args.seed, args.duration, args.out, args.gui, args.realtime,
-                         vehicle=getattr(args, "vehicle", None), quiet=args.json, links=getattr(args, "links", "default"))
+        fly = launch_rig if is_rig_scenario(args.scenario) else launch   # the rig's: ground/rig_launch.py
+        summary = fly(args.scenario, args.seed, args.duration, args.out, args.gui, args.realtime,
+                      vehicle=getattr(args, "vehicle", None), quiet=args.json, links=getattr(args, "links", "default"))
     _print(summary, args.json, title=f"{args.scenario}: summary")
     if summary.get("failure"):             # an unscored run is a failed run
         print(f"arcflight sitl: {args.scenario} failed: {summary['failure']}", file=sys.stderr)
@@ -334,7 +337,8 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--url", default=DEFAULT_URL, help=f"MAVLink link to the vehicle (default {DEFAULT_URL})")
         return p
 
-    scen = ["hover", "circle", "tunnel", "pickup", "drill-guided", "contact-force", "drill", "screw", "spiral", "idle"]
+    scen = ["hover", "circle", "tunnel", "pickup", "drill-guided", "contact-force", "drill", "screw", "spiral", "idle",
+            "rig-damping", "rig-compensation", "rig-teleop", "rig-motor-failure", "rig-hover", "rig-step"]
     p = add("sitl", cmd_sitl, "start the world, firmware and ground together and fly a scenario")
     p.add_argument("--scenario", default="circle", choices=scen)
     p.add_argument("--vehicle", help="vehicle file or name (params/vehicles/): hquad, vt3, vt6, ...; default: the "

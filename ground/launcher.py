@@ -197,9 +197,8 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
     key file (default: $ARCFLIGHT_SIGNING_KEY, else one made for the run; a firmware that runs
     elsewhere must be given the same key)."""
     if is_rig_scenario(scenario):                       # seed 3.4: the vehicle on the robot arm
-        from .rig_launch import launch_rig
-        return launch_rig(scenario, seed, duration, out, gui, realtime, vehicle, quiet, signing_key, links,
-                          sensors, gains)
+        raise ValueError(f"{scenario} is a rig scenario: arcflight sitl (make sitl SCENARIO={scenario}) flies it "
+                         f"(ground/rig_launch.py)")
     vehicle = vehicle or scenario_vehicle(scenario)     # chapter 5's scenarios fly a tool vehicle
     exp = build(scenario, duration, vehicle)
     out = out or default_run_dir(scenario)

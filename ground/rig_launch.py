@@ -2,7 +2,7 @@
 
     python -m ground sitl --scenario rig-hover [--seed 1] [--duration S] [--out DIR]     (make sitl SCENARIO=rig-...)
 
-The launcher's road for a rig scenario (ground/launcher.py hands it here): the world is the rig
+The launcher's road for a rig scenario (`arcflight sitl` / `python -m ground sitl` hands it here, ground/cli.py): the world is the rig
 (``python -m sitl --rig iiwa14``: the quadcopter on the arm's flange through the F/T spring, the rig's
 pose on ``mocap/pose``, the scenario's rotor faults), the firmware flies the quad's cascade
 (firmware/quad_firmware.py) on its setpoints from the ground over the signed radio

@@ -61,7 +61,7 @@ def scripted_pad(t: float) -> RawInput:
 
 
 #: rig-step's setpoint steps: (from t, dx, dy, dz) off the start pose, m (inside the iiwa14 region)
-STEPS: tuple[tuple[float, float, float, float], ...] = ((3.0, 0.0, 0.0, 0.05), (6.0, 0.05, 0.0, 0.05))
+STEPS: tuple[tuple[float, float, float, float], ...] = ((4.0, 0.0, 0.0, 0.1), (8.0, 0.06, 0.0, 0.1))
 
 
 def step_offset(t: float) -> tuple[float, float, float]:
@@ -126,9 +126,9 @@ SCENARIOS: dict[str, RigScenario] = {s.name: s for s in (
     RigScenario("rig-motor-failure", compensation=True, duration=5.0, score_from=1.0, kind="hover",
                 motor_faults=(MotorFault(1, 0.5, 2.0), MotorFault(4, 0.5, 2.0))),
     RigScenario("rig-hover", compensation=True, duration=8.0, score_from=2.0, kind="hold", engage_at=0.5),
-    RigScenario("rig-step", compensation=True, duration=10.0, score_from=2.0, kind="step", engage_at=0.5),
+    RigScenario("rig-step", compensation=True, duration=12.0, score_from=2.0, kind="step", engage_at=0.5),
 )}
 
 SHORT_DURATION = {"rig-damping": 6.0, "rig-compensation": 6.0, "rig-teleop": 9.0, "rig-motor-failure": 5.0,
-                  "rig-hover": 4.0, "rig-step": 5.0}
+                  "rig-hover": 4.0, "rig-step": 8.0}
 """The make-test versions' lengths (s)."""

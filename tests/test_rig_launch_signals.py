@@ -1,0 +1,49 @@
+"""`make sitl SCENARIO=rig-*` stopped by SIGTERM (systemd, CI, kill) and by Ctrl-C (SIGINT to the whole
+process group, as a terminal sends it) alike: every program of the run -- the rig world, the logger, the
+firmware, the ground and the rig program -- ends, the launcher exits 130 and the world says it was
+interrupted."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.netutil import stop_group, wait_until
+from tests.test_launcher_signals import alive, children_of
+
+pytestmark = pytest.mark.timeout(240)
+ROOT = Path(__file__).resolve().parents[1]
+PROGRAMS = 5      # world, logger, firmware, ground, rig
+
+
+@pytest.mark.parametrize("how", ["sigterm", "ctrl-c"])
+def test_a_rig_run_stops_every_program(tmp_path, how):
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "ground", "sitl", "--scenario", "rig-hover", "--duration", "120",
+                             "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+    kids: set[int] = set()
+    try:
+        wait_until(lambda: len(children_of(proc.pid)) == PROGRAMS or proc.poll() is not None, 90.0, 0.1,
+                   "the run's five programs")
+        assert proc.poll() is None, proc.stdout.read()
+        kids = children_of(proc.pid)
+        wait_until(lambda: (out / "rig.log").exists() and (out / "log.ulg").exists(), 60.0, 0.1, "the run flying")
+        if how == "sigterm":
+            os.kill(proc.pid, signal.SIGTERM)              # the launcher only, as systemd's stop
+        else:
+            os.killpg(proc.pid, signal.SIGINT)             # the terminal's Ctrl-C: the whole group
+        assert proc.wait(30) == 130
+        wait_until(lambda: not any(alive(k) for k in kids), 15.0, 0.1, "every program of the run stopped")
+        assert json.loads((out / "sitl.json").read_text())["exit"] == "interrupted"
+    finally:
+        if proc.poll() is None:
+            stop_group(proc)
+        for k in kids:
+            if alive(k):
+                os.kill(k, signal.SIGKILL)
