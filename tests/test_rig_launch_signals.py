@@ -19,6 +19,7 @@ from tests.test_launcher_signals import alive, children_of
 pytestmark = pytest.mark.timeout(240)
 ROOT = Path(__file__).resolve().parents[1]
 PROGRAMS = 5      # world, logger, firmware, ground, rig
+FLYING_LOG_BYTES = 50_000
 
 
 @pytest.mark.parametrize("how", ["sigterm", "ctrl-c"])
@@ -33,7 +34,9 @@ def test_a_rig_run_stops_every_program(tmp_path, how):
                    "the run's five programs")
         assert proc.poll() is None, proc.stdout.read()
         kids = children_of(proc.pid)
-        wait_until(lambda: (out / "rig.log").exists() and (out / "log.ulg").exists(), 60.0, 0.1, "the run flying")
+        # flying: the logger has recorded a second or so of the bus (a world still starting up is no run to stop)
+        wait_until(lambda: (out / "log.ulg").exists() and (out / "log.ulg").stat().st_size > FLYING_LOG_BYTES,
+                   120.0, 0.1, "the run flying")
         if how == "sigterm":
             os.kill(proc.pid, signal.SIGTERM)              # the launcher only, as systemd's stop
         else:
@@ -41,6 +44,7 @@ def test_a_rig_run_stops_every_program(tmp_path, how):
         assert proc.wait(30) == 130
         wait_until(lambda: not any(alive(k) for k in kids), 15.0, 0.1, "every program of the run stopped")
         assert json.loads((out / "sitl.json").read_text())["exit"] == "interrupted"
+        assert "Traceback" not in (out / "rig.log").read_text()          # the second signal met a program stopping
     finally:
         if proc.poll() is None:
             stop_group(proc)

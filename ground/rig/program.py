@@ -174,6 +174,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         code = 130
     finally:
+        # stopping already: a second signal (Ctrl-C reaches the whole group, then the launcher's SIGTERM)
+        # must not cut the arm's stop and the report short
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if program is not None:
             report = program.report()
             program.close()
