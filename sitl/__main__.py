@@ -26,7 +26,14 @@ from params.loader import PARAMS_DIR
 from params.rig_schema import load_rig
 
 
+_STOP_SIGNAL: list[int] = []     # the signal that stopped the run, once one came
+
+
 def _terminate(signum, frame) -> None:
+    """SIGTERM and Ctrl-C: stop the run.  The KeyboardInterrupt can land inside a library's lock
+    handling and come out as another error (RuntimeError "release unlocked lock"): the run was
+    interrupted all the same, which :data:`_STOP_SIGNAL` remembers."""
+    _STOP_SIGNAL.append(signum)
     raise KeyboardInterrupt
 
 
@@ -116,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sitl: error: {exc}", file=sys.stderr)
         return 2
     signal.signal(signal.SIGTERM, _terminate)
+    signal.signal(signal.SIGINT, _terminate)
     info = {"devices": world.device_paths, "lockstep": list(world.lockstep_address or ()), "bus": args.bus}
     tmp = args.run / "sitl-devices.json.tmp"
     tmp.write_text(json.dumps(info, indent=2))
@@ -132,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         world.run(args.duration)
     except (LockstepError, RuntimeError) as exc:
         print(f"sitl: {exc}", file=sys.stderr)
-        code, reason = 3, str(exc)
+        code, reason = (130, "interrupted") if _STOP_SIGNAL else (3, str(exc))
     except KeyboardInterrupt:
         code, reason = 130, "interrupted"
     finally:
