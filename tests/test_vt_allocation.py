@@ -167,3 +167,39 @@ def test_non_finite_wrench_is_refused():
     for bad in ([np.nan, 0, 5, 0, 0, 0], [0, 0, np.inf, 0, 0, 0], [0, 0, 5]):
         with pytest.raises(ValueError):
             alloc.allocate(bad)
+
+
+def test_an_iterate_on_the_cone_boundary_is_a_breakdown_handled_not_a_zero_division():
+    """Found in the stack (vt3's take-off, real time): this infeasible wrench drove stage 3's
+    interior-point iterate onto a cone's boundary by rounding, where the compiled step length divided
+    by zero and the firmware's cycle raised (motors off for that cycle).  It is degraded and flagged."""
+    B = [-0.22610004379920445, -0.6335651023445248, 2.3063319299012326, -0.22319124549908764, -0.4,
+         -0.1587132357615722]
+    geom = VectorThrustGeometry.from_vehicle(params.load_vehicle("vt3"))
+    a = VectorThrustAllocator(geom).allocate(B)
+    assert a.saturated and np.all(np.isfinite(a.U)) and np.all(np.isfinite(a.alpha))
+    eq, thrust, tilt = violations(geom, a.U, a.wrench)
+    assert eq < 1e-9 and thrust < 1e-9 and tilt < 1e-9
+
+
+def test_a_random_walk_of_wrenches_warm_started_never_raises_and_stays_within_the_limits():
+    """20 000 warm-started calls along a seeded random walk about the hover, in and out of the
+    reachable set (steps from 1e-6 to 0.1, some components zeroed): as the 300 Hz loop calls it."""
+    v = params.load_vehicle("vt3")
+    geom = VectorThrustGeometry.from_vehicle(v)
+    alloc = VectorThrustAllocator(geom)
+    rng = np.random.default_rng(1)
+    B = hover_wrench(v)
+    worst = 0.0
+    for _ in range(20_000):
+        B = B + rng.normal(0, rng.choice([1e-6, 1e-4, 1e-2, 0.1]), 6) * [1, 1, 1, 0.2, 0.2, 0.05]
+        B = np.clip(B, [-1, -1, 2, -0.4, -0.4, -0.4], [1, 1, 8, 0.4, 0.4, 0.4])
+        if rng.random() < 0.01:
+            B[rng.integers(6)] = 0.0
+        a = alloc.allocate(B)
+        assert np.all(np.isfinite(a.U)) and np.all(np.isfinite(a.alpha)) and np.all(np.isfinite(a.beta))
+        eq, thrust, tilt = violations(geom, a.U, a.wrench)
+        worst = max(worst, thrust, tilt)
+        if not a.saturated:
+            assert eq < 1e-9
+    assert worst < 1e-9

@@ -34,7 +34,7 @@ ROWS = 8                # slack rows per rotor: R+ (1), Q^4 (4), Q^3 (3)
 
 
 # ---------------------------------------------------------------- the operators of the program
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def g_mul(x, n, ne, c, out) -> None:
     """out = G x."""
     for i in range(n):
@@ -46,7 +46,7 @@ def g_mul(x, n, ne, c, out) -> None:
         out[ROWS * n + j] = -x[4 * n + j]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def gt_mul(z, n, ne, c, out) -> None:
     """out = G^T z."""
     for i in range(n):
@@ -59,7 +59,7 @@ def gt_mul(z, n, ne, c, out) -> None:
         out[4 * n + j] = -z[ROWS * n + j]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def e_mul(As, x, n, ne, out) -> None:
     """out (6) = E x."""
     for r in range(6):
@@ -71,7 +71,7 @@ def e_mul(As, x, n, ne, out) -> None:
         out[r] = acc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def et_mul(As, y, n, ne, out) -> None:
     """out = E^T y."""
     for i in range(n):
@@ -86,7 +86,7 @@ def et_mul(As, y, n, ne, out) -> None:
             out[4 * n + r], out[4 * n + 6 + r] = -y[r], y[r]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _h(n, ne):
     h = np.zeros(ROWS * n + ne)
     for i in range(n):
@@ -95,7 +95,7 @@ def _h(n, ne):
 
 
 # ---------------------------------------------------------------- cone algebra on the layout
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _cones(n, ne):
     """(offset, dimension) of every cone in s: R+ rows as dimension 1."""
     out = np.empty((3 * n + ne, 2), np.int64)
@@ -108,7 +108,7 @@ def _cones(n, ne):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def identity(cones, size):
     e = np.zeros(size)
     for q in range(cones.shape[0]):
@@ -116,7 +116,7 @@ def identity(cones, size):
     return e
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def product(cones, u, v, out) -> None:
     """out = u o v: elementwise on R+, (u^T v, u0 v1 + v0 u1) on each Q^k."""
     for q in range(cones.shape[0]):
@@ -129,7 +129,7 @@ def product(cones, u, v, out) -> None:
         out[o] = acc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def divide(cones, lam, v, out) -> None:
     """out = u with lam o u = v."""
     for q in range(cones.shape[0]):
@@ -147,7 +147,7 @@ def divide(cones, lam, v, out) -> None:
         out[o] = u0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def interior_shift(cones, v) -> float:
     """The largest 'negative eigenvalue' of v: max over cones of -v (R+) or ||v1|| - v0."""
     worst = -math.inf
@@ -160,7 +160,7 @@ def interior_shift(cones, v) -> float:
     return worst
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def max_step(cones, lam, d) -> float:
     """The largest t with lam + t d in K (inf if unbounded), lam in the interior.  On Q^k, with
     lam scaled to J-norm 1, t = 1 / max(0, ||rho1|| - rho0) where rho = P(lam^-1/2) d."""
@@ -173,6 +173,8 @@ def max_step(cones, lam, d) -> float:
         nrm = lam[o] * lam[o]
         for j in range(1, k):
             nrm -= lam[o + j] * lam[o + j]
+        if not nrm > 0.0:                  # lam on the cone's boundary by rounding: no step (a breakdown)
+            return 0.0
         nrm = math.sqrt(nrm)
         a0, b0 = lam[o] / nrm, d[o] / nrm
         r0 = a0 * b0
@@ -187,7 +189,7 @@ def max_step(cones, lam, d) -> float:
     return math.inf if worst <= 0.0 else 1.0 / worst
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def scaling(cones, s, z, W, Winv) -> bool:
     """Nesterov-Todd scaling of (s, z) as explicit blocks: W[q] (k x k, top-left) for cone q,
     W z = W^-1 s = lambda.  R+: sqrt(s/z).  Q^k: W = beta (2 w w^T - J), W^-1 = (2 Jw (Jw)^T -
@@ -213,16 +215,14 @@ def scaling(cones, s, z, W, Winv) -> bool:
         w[0] = (s[o] / ns + z[o] / nz) / (2.0 * gamma)
         for j in range(1, k):
             w[j] = (s[o + j] / ns - z[o + j] / nz) / (2.0 * gamma)
-        v0 = w[0]
-        root = math.sqrt(2.0 * (v0 + 1.0))
+        root = math.sqrt(2.0 * (w[0] + 1.0))
         w[0] += 1.0
         for j in range(k):
             w[j] /= root
         beta = math.sqrt(ns / nz)
         for r in range(k):
             for j in range(k):
-                jr = 1.0 if r == 0 else -1.0
-                jj = 1.0 if j == 0 else -1.0
+                jr, jj = (1.0 if r == 0 else -1.0), (1.0 if j == 0 else -1.0)
                 J = (1.0 if r == 0 else -1.0) if r == j else 0.0
                 W[q, r, j] = beta * (2.0 * w[r] * w[j] - J)
                 Winv[q, r, j] = (2.0 * jr * w[r] * jj * w[j] - J) / beta
@@ -231,7 +231,7 @@ def scaling(cones, s, z, W, Winv) -> bool:
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def apply(cones, W, v, out) -> None:
     """out = W v for the block-diagonal W of :func:`scaling` (W or W^-1)."""
     for q in range(cones.shape[0]):
@@ -244,7 +244,7 @@ def apply(cones, W, v, out) -> None:
 
 
 # ---------------------------------------------------------------- the interior-point method
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def factor(As, c, n, ne, cones, W, Winv):
     """The Newton matrix for the scaling (W, W^-1): M = W^-1 G per rotor (8 x 4), H = M^T M
     per rotor, LU-factored (the extras' H^-1 is d2 = W^2 of their R+ rows), HE = H^-1 E^T and
@@ -302,7 +302,7 @@ def factor(As, c, n, ne, cones, W, Winv):
     return ok, M, H, piv, HE, S, spiv, d2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def kkt_solve(As, n, ne, W, fac, bx, by, bzw, x, y, zw) -> None:
     """The solution of [0 E^T G^T; E 0 0; G 0 -W^T W][x; y; z] = [bx; by; bz] with bzw = W^-1 bz
     and the factorisation ``fac`` of :func:`factor`: H x + E^T y = rhs = bx + M^T bzw,
@@ -338,7 +338,7 @@ def kkt_solve(As, n, ne, W, fac, bx, by, bzw, x, y, zw) -> None:
         zw[ROWS * n + j] = -x[4 * n + j] / W[3 * n + j, 0, 0] - bzw[ROWS * n + j]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def start(As, c, b, n, ne, cost, cones, x, y, s, z) -> bool:
     """The starting point: the KKT system with W = I, [0 E^T G^T; E 0 0; G 0 -I][x; y; z] =
     [-c; b; h] (z = G x - h), then s = -z, and each of s and z shifted into the interior
@@ -365,7 +365,7 @@ def start(As, c, b, n, ne, cost, cones, x, y, s, z) -> bool:
     return all_finite(x) and all_finite(z)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def residuals(As, c, b, n, ne, cost, x, y, s, z, rx, ry, rz, tol):
     """rx = c + G^T z + E^T y, ry = E x - b, rz = G x + s - h; returns (converged, gap, score):
     score the largest of the relative primal and dual residuals and the relative gap, converged
@@ -392,7 +392,7 @@ def residuals(As, c, b, n, ne, cost, x, y, s, z, rx, ry, rz, tol):
     return score <= tol, gap, score
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def newton_step(As, c, n, ne, cones, x, y, s, z, rx, ry, rz, mu) -> bool:
     """One predictor-corrector step from (x, y, s, z) in place; False (nothing changed) on a
     breakdown (singular or non-finite)."""
@@ -441,7 +441,7 @@ def newton_step(As, c, n, ne, cones, x, y, s, z, rx, ry, rz, mu) -> bool:
     t = min(1.0, STEP * step)
     apply(cones, W, dsw, bs)                          # ds
     apply(cones, Winv, dzw, v)                        # dz
-    if not (all_finite(dx) and all_finite(dy) and all_finite(bs) and all_finite(v) and math.isfinite(t)):
+    if not (all_finite(dx) and all_finite(dy) and all_finite(bs) and all_finite(v) and math.isfinite(t) and t > 0.0):
         return False
     axpy(t, dx, x)
     axpy(t, dy, y)

@@ -176,7 +176,7 @@ def _pinv_table(As: np.ndarray) -> np.ndarray:
     return table
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _unpack(data):
     """The views of the problem data packed by :class:`MinPowerSolver`: (Mr, Gm, As, pinv_all,
     pinv_tab, cone, A, thrust_max, row)."""
@@ -190,7 +190,7 @@ def _unpack(data):
             views[7][0], views[8])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _solve(data, B, state, out) -> None:
     """The three stages for wrench B (N, N m) from state = (warm, y, rho, partition) (used when
     warm is 1); out = (stage, steps, saturated, certified, power, U (n x 3, N), wrench), state
@@ -221,7 +221,7 @@ def _solve(data, B, state, out) -> None:
     out[0], out[1], out[2], out[3], out[4] = stage, steps, saturated, certified, power
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U):
     """(stage, steps, saturated, warm start valid) with U in scaled units."""
     if max_abs(b, 6) < 1e-14:
@@ -245,7 +245,7 @@ def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U):
     return _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps):
     """Stage 2 (the exact form, stage 1 retried from its iterates as a polish; phi(y) > n
     proves B infeasible), then stage 3 (the exact-penalty form) for what it does not settle."""
@@ -316,7 +316,7 @@ def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps):
     return 3, steps + _degrade(As, cone, b, U), True, False
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _degrade(As, cone, b, U) -> int:
     """Stage 3 into U (inside the limits, zeros after a breakdown); returns its iterations."""
     n = U.shape[0]
@@ -346,7 +346,7 @@ def _degrade(As, cone, b, U) -> int:
     return it
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _onto_limits(U, cone) -> None:
     """Each U_i onto its limit set (the cone, then the ball), in place: removes the rounding
     of an interior-point iterate."""

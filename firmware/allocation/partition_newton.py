@@ -44,7 +44,7 @@ RHO_STEP_CAP = 0.5              # largest change of a rho in one Newton step
 LINE_SEARCH_HALVINGS = 8
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def terms(Mr, cone, y, h, Q, inside, P, side) -> None:
     """Per rotor at g_i = A_i^T y: h_i, q_i = A_i d_i (6), and the curvature of d_i (inside the
     cone: inside_i = 1/h_i, D_i = (G_i - q_i q_i^T)/h_i in A-space; on its surface: side_i =
@@ -82,7 +82,7 @@ def terms(Mr, cone, y, h, Q, inside, P, side) -> None:
         Q[i, 5] = m[6] * dx + m[7] * dy + m[8] * dz
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def phi(b, y, h) -> float:
     """The dual function phi(y) = B^T y - sum_i max(0, h_i - 1)."""
     out = 0.0
@@ -94,7 +94,7 @@ def phi(b, y, h) -> float:
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def within_limits(U, c) -> float:
     """sum ||U_i|| if every U_i is finite and within both limits, else -1."""
     power = 0.0
@@ -107,7 +107,7 @@ def within_limits(U, c) -> float:
     return power
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def certify(As, pinv_tab, c, b, y, U, part, h) -> float:
     """U moved onto A U = B by the rotors in between (least-norm), in place; its power if it
     then meets the limits and A U = B to LIMIT_TOL and its gap to phi(y) is within GAP_TOL,
@@ -137,7 +137,7 @@ def certify(As, pinv_tab, c, b, y, U, part, h) -> float:
     return power if power - phi(b, y, h) <= GAP_TOL * max(1.0, power) else -1.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def thrusts(Q, part, rho, U) -> None:
     """U_i = w_i d_i from the partition (d_i = the first three entries of q_i)."""
     for i in range(U.shape[0]):
@@ -146,7 +146,7 @@ def thrusts(Q, part, rho, U) -> None:
             U[i, k] = w * Q[i, k]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def residual(Mr, cone, b, y, part, rho, mu, F, h, Q, inside, P, side, w, mid) -> int:
     """F(y, rho) into F[:6 + m] (and the terms at y); returns m, the rotors in between
     (their indices in mid[:m])."""
@@ -167,7 +167,7 @@ def residual(Mr, cone, b, y, part, rho, mu, F, h, Q, inside, P, side, w, mid) ->
     return m
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step) -> bool:
     """The Newton step of the partition system into step[:6 + m]; False if it is singular or
     not finite.  rho moves by at most RHO_STEP_CAP."""
@@ -206,7 +206,7 @@ def newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step) -> bool:
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps, residual_max, U):
     """Newton on the partition system for each mu of ``mus`` in turn, from (y, part, rho),
     switching rotors between OFF / BETWEEN / FULL; gives up at once if the start's residual
@@ -268,7 +268,7 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
     return False, steps                                   # converged but not certified
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U) -> bool:
     """Every thrust along F, if the torque allows it: then power = ||F||, the triangle
     inequality's lower bound, so it is optimal, certified by y = (F/||F||, 0) (h_i = 1 for
@@ -305,7 +305,7 @@ def parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U) -> bool:
     return certify(As, pinv_tab, cone[0], b, y, U, part, h) >= 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def least_squares(M, rhs, f) -> bool:
     """f = the least-squares (rows >= columns) or least-norm (rows < columns) solution of
     M f = rhs by its normal equations; False if they are singular.  Only a candidate: the
@@ -337,7 +337,7 @@ def least_squares(M, rhs, f) -> bool:
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def cold_start(pinv_all, b, y, part, rho) -> None:
     """The least-squares thrusts, their directions fitted by A^T y, every rotor in between
     (full where the least-squares thrust exceeds the limit)."""

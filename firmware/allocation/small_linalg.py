@@ -14,7 +14,7 @@ import math
 import numba
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def lu_factor(K, piv, size) -> bool:
     """K[:size, :size] = P L U in place (unit-lower L below the diagonal, U on and above it),
     piv[k] the row swapped with row k; False on an exactly zero pivot."""
@@ -39,7 +39,7 @@ def lu_factor(K, piv, size) -> bool:
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def lu_solve(K, piv, x, size) -> None:
     """x[:size] <- K^-1 x[:size] with K factored by :func:`lu_factor`."""
     for k in range(size):
@@ -60,7 +60,7 @@ def lu_solve(K, piv, x, size) -> None:
 
 # Vector pieces as plain loops: numba compiles an array expression or a slice assignment into a
 # broadcasting kernel with a formatted shape error (seconds of compilation each); these are not.
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def mat_vec(M, x, out) -> None:
     """out = M x."""
     for r in range(M.shape[0]):
@@ -70,7 +70,7 @@ def mat_vec(M, x, out) -> None:
         out[r] = acc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def mat_t_vec(M, x, out) -> None:
     """out = M^T x."""
     for k in range(M.shape[1]):
@@ -80,7 +80,7 @@ def mat_t_vec(M, x, out) -> None:
         out[k] = acc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def max_abs(x, size) -> float:
     """max |x[:size]| (NaN if any is NaN)."""
     big = 0.0
@@ -92,7 +92,7 @@ def max_abs(x, size) -> float:
     return big
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def dot(x, y, size) -> float:
     """x[:size] . y[:size]."""
     acc = 0.0
@@ -101,7 +101,7 @@ def dot(x, y, size) -> float:
     return acc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def all_finite(x) -> bool:
     for k in range(x.size):
         if not math.isfinite(x[k]):
@@ -109,14 +109,14 @@ def all_finite(x) -> bool:
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def axpy(a, x, y) -> None:
     """y += a x."""
     for k in range(y.size):
         y[k] += a * x[k]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def copy_into(dst, src) -> None:
     for k in range(dst.size):
         dst[k] = src[k]

@@ -96,7 +96,7 @@ def rotor_commands(geometry: VectorThrustGeometry, U, alpha_prev=None, beta_prev
     return out[0], out[1], out[2], out[3]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _commands(U, cg, sg, k_f, off, alpha_prev, beta_prev, out) -> None:
     """Rows of out: F_i, omega_i, alpha_i, beta_i by (2.32) (the angles kept where F_i <= off)."""
     for i in range(U.shape[0]):
