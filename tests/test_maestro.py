@@ -5,6 +5,7 @@ import ast
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import serial
 from hypothesis import given, strategies as st
@@ -244,3 +245,29 @@ def test_malformed_settings_files_are_refused_with_file_and_line(tmp_path, text,
     with pytest.raises(MaestroSettingsError) as err:
         load_settings(path)
     assert str(err.value).startswith(str(path)) and why in str(err.value), err.value
+
+
+def test_vt3s_maestro_cuts_its_escs_at_the_serial_timeout_and_holds_its_tilt_servos():
+    """params/maestro/vt3.xml on the emulated board of the vector-thrust family: the firmware's hover frame
+    (3 ESCs, 6 tilt servos on a Mini Maestro 12) is taken, and 0.10 s of silence sends the ESCs to motors
+    off while every servo holds its angle (a servo's home is Ignore: the arms keep their tilt)."""
+    from firmware.vt_outputs import VtMaestroActuators
+    from sitl.devices.vt_actuator_board import VtActuatorBoard
+
+    class Port:
+        def write(self, data: bytes) -> int:
+            self.data = data
+            return len(data)
+    v = params.load_vehicle("vt3")
+    s = load_settings(ROOT / "params" / "maestro" / "vt3.xml")
+    assert len(s.channels) == 12 and [c.home_mode for c in s.channels[:9]] == ["goto"] * 3 + ["ignore"] * 6
+    board, port = VtActuatorBoard(v, s), Port()
+    angles = [0.3, -0.2, 0.1, -0.4, 0.25, 0.05]
+    VtMaestroActuators(port, v).write([1.7, 1.6, 1.5], angles)
+    assert board.feed(port.data, 0.0) and board.timeout_at == pytest.approx(SERIAL_TIMEOUT_S)
+    np.testing.assert_allclose(board.thrusts, [1.7, 1.6, 1.5], atol=0.01)
+    np.testing.assert_allclose(board.arm_angles, angles, atol=0.005)
+    assert not board.expire(SERIAL_TIMEOUT_S - 1e-4) and min(board.thrusts) > 1.4
+    assert board.expire(SERIAL_TIMEOUT_S)
+    assert board.thrusts == [0.0] * 3
+    np.testing.assert_allclose(board.arm_angles, angles, atol=0.005)

@@ -19,7 +19,9 @@ channels 0..3 home at ``rotors.esc.pwm_min`` (motors off, a pulse the ESCs keep 
 servo channels (arms 4, 5, manipulator 6) Ignore: they hold; min/max on the device's 16 us grid
 around the firmware's pulse ranges; a 3 ms servo period (333 Hz, the Mini Maestro's fastest, so
 that the 300 Hz loop's ESC commands are not held back by a 20 ms default period; the ESCs and
-the digital servos must accept it); a TTL UART at a fixed baud rate.
+the digital servos must accept it); a TTL UART at a fixed baud rate.  A vector-thrust vehicle
+(firmware/vt_outputs.py): its n ESCs on channels 0..n-1 home at motors off, its 2n tilt servos
+(alpha_1..n, beta_1..n) Ignore, on the smallest Mini Maestro with 3n channels.
 
 What the firmware sends itself: a Set Multiple Targets frame every cycle, which keeps the timeout
 from firing while it runs, and Go Home (:data:`firmware.hal.maestro.GO_HOME`) when it stops
@@ -45,28 +47,40 @@ _GRID_QUS = 64                      # min and max are stored in units of 16 us
 _HEADER = "<!--Pololu Maestro servo controller settings file, http://www.pololu.com/catalog/product/1350-->"
 
 
+def _wired(vehicle) -> tuple[int, list[tuple[str, bool, float, float]]]:
+    """(the Maestro's channel count, its wired channels from 0: (name, is_esc, pwm_min, pwm_max) in s)."""
+    esc = vehicle.rotors.esc
+    if vehicle.get("family", "hquad") == "vector_thrust":      # n ESCs, n alpha, n beta (firmware/vt_outputs.py)
+        from ..vt_outputs import maestro_for
+        n, s = vehicle.geometry.arms, vehicle.tilt.servo
+        servos = [(f"{axis}{i + 1}", False, s.pwm_min, s.pwm_max) for axis in ("alpha", "beta") for i in range(n)]
+        return maestro_for(vehicle), [(f"esc{i + 1}", True, esc.pwm_min, esc.pwm_max) for i in range(n)] + servos
+    servo = vehicle.arms.servo
+    servos = 0 if "pwm_min" not in servo else (3 if vehicle.get("manipulator") is not None else 2)  # rig quad: 0
+    names = ("arm_alpha", "arm_beta", "manipulator")[:servos]
+    return CHANNELS, ([(f"esc{i + 1}", True, esc.pwm_min, esc.pwm_max) for i in range(4)]
+                      + [(name, False, servo.pwm_min, servo.pwm_max) for name in names])
+
+
 def settings_xml(vehicle, serial_timeout_s: float = SERIAL_TIMEOUT_S, baud: int = 115200) -> str:
-    """The settings file for ``vehicle`` (a loaded vehicle tree), in the Maestro Control Center's format;
-    channels 0..3 the ESCs, then the arm servos and the manipulator's when the vehicle has them."""
+    """The settings file for ``vehicle`` (a loaded vehicle tree), in the Maestro Control Center's format:
+    the H-quad's channels 0..3 the ESCs, then the arm servos and the manipulator's when the vehicle has
+    them; a vector-thrust vehicle's n ESCs, then its n alpha and n beta servos, on the smallest Mini
+    Maestro with 3n channels."""
     units = round(serial_timeout_s / 0.01)
     if not 1 <= units <= 65535:
         raise ValueError(f"serial timeout {serial_timeout_s} s is not in [0.01, 655.35] s")
-    esc = vehicle.rotors.esc
-    servo = vehicle.arms.servo
-    tilting = "pwm_min" in servo                    # the rig's quad has fixed arms: no servo channels
-    servos = 0 if not tilting else (3 if vehicle.get("manipulator") is not None else 2)
+    channels, wired = _wired(vehicle)
 
     def span(lo_s: float, hi_s: float) -> tuple[int, int]:
         return (_GRID_QUS * math.floor(4e6 * lo_s / _GRID_QUS + 1e-9),
                 _GRID_QUS * math.ceil(4e6 * hi_s / _GRID_QUS - 1e-9))
     rows = []
-    for ch in range(CHANNELS):
-        if ch < 4:                  # an ESC: home at its motors-off pulse
-            name, home_mode, home = f"esc{ch + 1}", "Goto", round(4e6 * esc.pwm_min)
-            lo, hi = span(esc.pwm_min, esc.pwm_max)
-        elif ch < 4 + servos:       # a servo: holds
-            name, home_mode, home = ("arm_alpha", "arm_beta", "manipulator")[ch - 4], "Ignore", 0
-            lo, hi = span(servo.pwm_min, servo.pwm_max)
+    for ch in range(channels):
+        if ch < len(wired):         # an ESC: home at its motors-off pulse; a servo: holds
+            name, is_esc, pwm_min, pwm_max = wired[ch]
+            home_mode, home = ("Goto", round(4e6 * pwm_min)) if is_esc else ("Ignore", 0)
+            lo, hi = span(pwm_min, pwm_max)
         else:                       # unused: the factory setting
             name, home_mode, home, lo, hi = "", "Off", 0, 3968, 8000
         rows.append(f'    <Channel name="{name}" mode="Servo" min="{lo}" max="{hi}" homemode="{home_mode}" '
