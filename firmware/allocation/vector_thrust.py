@@ -24,7 +24,7 @@ import numpy as np
 
 from params.vt_schema import allocation_matrix, arm_angles, rotor_positions, thrust_constant
 
-from .min_power import MinPowerSolver, Solution
+from .min_power import MinPowerSolver, _solve
 
 OFF_THRUST = 1e-9          # a rotor below this fraction of thrust_max keeps its previous angles
 
@@ -132,24 +132,49 @@ class VectorThrustAllocator:
     def __init__(self, geometry: VectorThrustGeometry):
         self.geometry = geometry
         self.solver = MinPowerSolver(geometry.A, geometry.thrust_max, geometry.cone)
+        n = geometry.n
         self._cos, self._sin = np.cos(geometry.gamma), np.sin(geometry.gamma)
-        self._off = OFF_THRUST * geometry.thrust_max
-        self._warm: Solution | None = None
-        self._alpha = np.zeros(geometry.n)
-        self._beta = np.zeros(geometry.n)
-        rotor_commands(geometry, np.zeros((geometry.n, 3)))          # compiled before the loop too
+        self._constants = np.array([geometry.k_f, OFF_THRUST * geometry.thrust_max])
+        #: the warm start in the solver's packed form (min_power._solve's state; [0] = 1: use it)
+        self._state = np.zeros(7 + 2 * n)
+        self._angles = np.zeros(2 * n)              # the last alpha_i, beta_i: kept for a rotor off
+        self._sizes = (5 + 3 * n + 6, n)
+        rotor_commands(geometry, np.zeros((n, 3)))                   # compiled before the loop too
+        self.allocate(np.zeros(6))
+        self._state[:], self._angles[:] = 0.0, 0.0
 
     @classmethod
     def from_vehicle(cls, v) -> "VectorThrustAllocator":
         return cls(VectorThrustGeometry.from_vehicle(v))
 
     def allocate(self, B) -> VectorThrustAllocation:
-        """Allocate B = [Fx, Fy, Fz, tau_x, tau_y, tau_z] ({b}, N and N m about O).
-        Raises ValueError for a wrench that is not 6 finite numbers."""
-        sol = self.solver.solve(B, self._warm)
-        self._warm = sol
-        out = np.empty((4, self.geometry.n))
-        _commands(sol.U, self._cos, self._sin, self.geometry.k_f, self._off, self._alpha, self._beta, out)
-        self._alpha, self._beta = out[2], out[3]
-        return VectorThrustAllocation(sol.U, out[0], out[1], out[2], out[3], sol.wrench, sol.power, sol.saturated,
-                                      sol.stage)
+        """Allocate B = [Fx, Fy, Fz, tau_x, tau_y, tau_z] ({b}, N and N m about O), warm-started from the
+        previous call.  Raises ValueError for a wrench that is not 6 finite numbers.  One compiled call
+        (:func:`_allocate`): the 300 Hz loop's Python around it is the result's views."""
+        B = np.asarray(B, dtype=float).reshape(-1)
+        m, n = self._sizes
+        out = np.empty(m + 4 * n)
+        _allocate(self.solver._data, B, self._state, self._angles, self._cos, self._sin, self._constants, out)
+        if out[0] == 0.0:
+            raise ValueError(f"a wrench is 6 finite numbers, got {B.tolist()}")
+        c = m
+        return VectorThrustAllocation(out[5:5 + 3 * n].reshape(n, 3), out[c:c + n], out[c + n:c + 2 * n],
+                                      out[c + 2 * n:c + 3 * n], out[c + 3 * n:], out[m - 6:m], float(out[4]),
+                                      bool(out[2]), int(out[0]))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _allocate(data, B, state, angles, cg, sg, constants, out) -> None:
+    """min_power._solve into out[:m] (m = 5 + 3n + 6) from the warm start ``state``, which it leaves for the
+    next call (used only if certified), then (2.32) into out[m:] (F, omega, alpha, beta) with the angles
+    kept in ``angles`` for a rotor off; out[0] = 0 for a wrench that is not 6 finite numbers."""
+    n = cg.shape[0]
+    m = 5 + 3 * n + 6
+    _solve(data, B, state, out[:m])
+    if out[0] == 0.0:
+        return
+    state[0] = out[3]                      # a certified result is the next call's warm start
+    cmd = out[m:].reshape(4, n)
+    _commands(out[5:5 + 3 * n].reshape(n, 3), cg, sg, constants[0], constants[1], angles[:n], angles[n:], cmd)
+    for i in range(n):
+        angles[i], angles[n + i] = cmd[2, i], cmd[3, i]
