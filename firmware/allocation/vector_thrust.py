@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -110,9 +111,9 @@ def _commands(U, cg, sg, k_f, off, alpha_prev, beta_prev, out) -> None:
             out[2, i], out[3, i] = alpha_prev[i], beta_prev[i]
 
 
-@dataclass(frozen=True)
-class VectorThrustAllocation:
-    """One allocation: thrust vectors, rotor commands, the wrench made, and flags."""
+class VectorThrustAllocation(NamedTuple):
+    """One allocation: thrust vectors, rotor commands, the wrench made, and flags (a named tuple: immutable,
+    and built in a fraction of a frozen dataclass's time, which was a tenth of the 300 Hz call)."""
     U: np.ndarray              # n x 3, {b}
     thrust: np.ndarray         # F_i = ||U_i||, N
     omega: np.ndarray          # rad/s
@@ -155,12 +156,12 @@ class VectorThrustAllocator:
         m, n = self._sizes
         out = np.empty(m + 4 * n)
         _allocate(self.solver._data, B, self._state, self._angles, self._cos, self._sin, self._constants, out)
-        if out[0] == 0.0:
+        stage, _, saturated, _, power = out[:5].tolist()
+        if stage == 0.0:
             raise ValueError(f"a wrench is 6 finite numbers, got {B.tolist()}")
-        c = m
-        return VectorThrustAllocation(out[5:5 + 3 * n].reshape(n, 3), out[c:c + n], out[c + n:c + 2 * n],
-                                      out[c + 2 * n:c + 3 * n], out[c + 3 * n:], out[m - 6:m], float(out[4]),
-                                      bool(out[2]), int(out[0]))
+        return VectorThrustAllocation(out[5:5 + 3 * n].reshape(n, 3), out[m:m + n], out[m + n:m + 2 * n],
+                                      out[m + 2 * n:m + 3 * n], out[m + 3 * n:], out[m - 6:m], power,
+                                      saturated != 0.0, int(stage))
 
 
 @numba.njit(cache=True, error_model="numpy")
