@@ -30,7 +30,7 @@ import numpy as np
 
 from firmware.control.projection import adapt
 from firmware.control.vt_dynamics import regressor
-from firmware.frames import psi_inverse, psi_inverse_dot, psi_matrix, rot_be, wrap_pi
+from firmware.frames import cross3, psi_inverse, psi_inverse_dot, psi_matrix, rot_be, wrap_pi
 
 
 class VectorThrustARC:
@@ -75,7 +75,7 @@ class VectorThrustARC:
         lam_inv_r = np.concatenate([R.T @ r[:3], Pinv @ r[3:]])
         s = np.concatenate([v_b, omega]) - lam_inv_r                                   # (2.19)
         rd = chi_d_ddot - self.k1 * e_dot
-        Z = np.concatenate([-np.cross(omega, R.T @ r[:3]) + R.T @ rd[:3],
+        Z = np.concatenate([-cross3(omega, R.T @ r[:3]) + R.T @ rd[:3],
                             psi_inverse_dot(phi, theta, eta_dot[0], eta_dot[1]) @ r[3:] + Pinv @ rd[3:]])
         Y = regressor(Z, R, v_b, omega)
         h = float(np.sum((self.theta_max - self.theta_min) * np.sqrt((Y * Y).sum(0)))) + self.delta

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from firmware.frames import cross3
+
 GRAVITY = 9.81
 THETA_NAMES = ("m", "m_rgx", "m_rgy", "m_rgz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
 N_THETA = len(THETA_NAMES)
@@ -60,7 +62,7 @@ def regressor(a, R, v, w, g: float = GRAVITY) -> np.ndarray:
     """Y (6 x 10) with Y Theta = M a - N at attitude R, body velocity v, rates w."""
     a = np.asarray(a, float)
     av, aw = a[:3], a[3:]
-    c = av + np.cross(w, v) - gravity_body(R, g)
+    c = av + cross3(w, v) - gravity_body(R, g)
     Y = np.zeros((6, N_THETA))
     Y[:3, 0] = c
     sw = skew(w)
