@@ -52,6 +52,8 @@ experiments: $(STAMP)
 	  echo "== $$s"; $(PY) -m ground sitl --scenario $$s --seed $(SEED) || exit 1; done
 	@echo "== chapter 5 by hand: a hole on mark_2 through the endpoint, in real time (needs a machine that keeps up)"
 	$(PY) -m pytest -q tests/experiments/chapter5_by_hand.py
+	@echo "== vt3 by MAVSDK and a GCS, the ground killed in flight, a kill: in real time (needs a machine that keeps up)"
+	$(PY) -m pytest -q tests/experiments/vt3_operators_by_hand.py
 	@echo "== vt3 spiral (seed 2.5)"
 	$(PY) -m ground sitl --vehicle vt3 --scenario spiral --seed $(SEED)
 

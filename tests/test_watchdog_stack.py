@@ -10,13 +10,9 @@ plant's thrust then decays with the motor time constant (20 ms in params/vehicle
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import signal
-import subprocess
-import sys
-import threading
 import time
 
 import pytest
@@ -24,96 +20,13 @@ from pymavlink import mavutil
 
 import params
 from firmware.hal.maestro_settings import SERIAL_TIMEOUT_S
-from ground.launcher import radio_signing_args
 from ground.vehicle_link import VEHICLE_LOST_S
-from params import bus
-from sitl.sensors.truth import decode_truth
-from tests.netutil import free_tcp_port, free_udp_port, stop_group, wait_until
-
-from .conftest import ROOT
+from tests.netutil import wait_until
+from tests.realtime_stack import Stack, Watch, px4_command
 
 pytestmark = pytest.mark.timeout(240)
 FRAME_S = 1 / 300
 TRUTH_S = 1 / 120
-
-
-class Stack:
-    """The four programs of an idle SITL run in real time, each its own process group."""
-
-    def __init__(self, out):
-        self.out, self.bus = out, f"tcp/127.0.0.1:{free_tcp_port()}"
-        self.gcs, self.api = free_udp_port(), free_udp_port()
-        self.procs: dict[str, subprocess.Popen] = {}
-        self._start("sitl", "sitl", "--scene", "open", "--run", str(out), "--duration", "120", "--bus", self.bus,
-                    "--realtime", "1", "--wait")
-        info = out / "sitl-devices.json"
-        wait_until(lambda: info.exists() or self.procs["sitl"].poll() is not None, 60.0, 0.05, "the world")
-        assert self.procs["sitl"].poll() is None, (out / "sitl.log").read_text()
-        dev = json.loads(info.read_text())["devices"]
-        fw_signing, ground_signing = radio_signing_args(out, None)       # the run's own key, as the launcher's
-        self._start("logger", "ground.logger", "--vehicle", "hquad", "--bus", self.bus, "--out", str(out / "log.ulg"),
-                    "--scenario", "idle")
-        self._start("firmware", "firmware", "--fc", dev["fc"], "--radio", dev["radio-firmware"],
-                    "--actuators", dev["actuators"], "--params-file", str(out / "firmware-params.json"), *fw_signing)
-        self._start("ground", "ground.flight", "--scenario", "idle", "--radio", dev["radio-ground"], "--bus", self.bus,
-                    "--duration", "120", "--gcs-ports", f"{self.gcs},{self.api}", *ground_signing)
-
-    def _start(self, name: str, module: str, *args: str) -> None:
-        log = open(self.out / f"{name}.log", "w")
-        self.procs[name] = subprocess.Popen([sys.executable, "-m", module, *args], cwd=ROOT, stdout=log,
-                                            stderr=subprocess.STDOUT, start_new_session=True,
-                                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
-
-    def stop(self) -> None:
-        for name in ("ground", "firmware", "logger", "sitl"):       # the world last: it owns the ptys
-            p = self.procs.get(name)
-            if p is not None and p.poll() is None:
-                stop_group(p)
-
-
-class Watch:
-    """sim/truth and ground/events from the bus, stamped with the wall clock they arrived at."""
-
-    def __init__(self, endpoint: str):
-        self.truth: list[tuple[float, object]] = []
-        self.events: list[tuple[float, str]] = []
-        self.lock = threading.Lock()
-        self.session = bus.open_session(connect=[endpoint])
-        self._subs = [
-            self.session.declare_subscriber(bus.key_expr("hquad", bus.SIM_TRUTH), self._on_truth),
-            self.session.declare_subscriber(bus.key_expr("hquad", "ground/events"), self._on_event)]
-
-    def _on_truth(self, sample) -> None:
-        _, state = decode_truth(bytes(sample.payload))
-        with self.lock:
-            self.truth.append((time.monotonic(), state))
-
-    def _on_event(self, sample) -> None:
-        with self.lock:
-            self.events.append((time.monotonic(), bytes(sample.payload).decode(errors="replace")))
-
-    def latest(self):
-        with self.lock:
-            return self.truth[-1] if self.truth else (None, None)
-
-    def close(self) -> None:
-        for s in self._subs:
-            s.undeclare()
-        self.session.close()
-
-
-def px4_command(conn, cmd: int, *p: float, timeout: float = 5.0) -> tuple[int, list[str]]:
-    """(the ACK's result, the STATUSTEXTs meanwhile) of one COMMAND_LONG to the PX4 persona."""
-    p = list(p) + [0.0] * (7 - len(p))
-    conn.mav.command_long_send(1, 1, cmd, 0, *p)
-    deadline, said = time.monotonic() + timeout, []
-    while time.monotonic() < deadline:
-        m = conn.recv_match(type=["COMMAND_ACK", "STATUSTEXT"], blocking=True, timeout=0.2)
-        if m is not None and m.get_type() == "STATUSTEXT":
-            said.append(m.text)
-        elif m is not None and m.command == cmd:
-            return m.result, said
-    raise AssertionError(f"no COMMAND_ACK for {cmd}")
 
 
 def test_kill_9_of_the_firmware_in_flight_ends_in_motors_off_and_a_lost_vehicle(tmp_path):
