@@ -30,6 +30,15 @@ import time
 from params import ParamError, load_vehicle, signing_key
 
 
+def _vehicle_actuator_baud(name: str) -> int:
+    """The vehicle file's actuator baud rate (params/link_schema.actuator_baud), else the default's."""
+    from params.link_schema import DEFAULT_ACTUATOR_BAUD, actuator_baud
+    try:
+        return actuator_baud(load_vehicle(name)) or DEFAULT_ACTUATOR_BAUD
+    except ParamError:               # the vehicle's own load below says what is wrong with the file
+        return DEFAULT_ACTUATOR_BAUD
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m firmware", description="arcflight onboard 300 Hz loop",
                                  epilog=__doc__.split("examples:", 1)[1],
@@ -42,7 +51,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--radio", required=True, help="serial device of the XBee radio")
     ap.add_argument("--radio-baud", type=int, default=115200)
     ap.add_argument("--actuators", required=True, help="serial device of the Maestro servo/ESC controller")
-    ap.add_argument("--actuators-baud", type=int, default=115200)
+    ap.add_argument("--actuators-baud", type=int, help="the Maestro's UART (default: the vehicle file's "
+                                                       "actuators.baud, else 115200)")
     ap.add_argument("--manipulator", action="store_true", help="the vehicle carries its 1-DOF manipulator")
     ap.add_argument("--params-file", help="where parameters persist (default: defaults only, not saved)")
     ap.add_argument("--lockstep", help="SITL lockstep address host:port: take time from the simulator")
@@ -53,6 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check-seconds", type=float, default=1.0, help="--check: length of the timing trial")
     signing_key.add_arguments(ap, "firmware")
     args = ap.parse_args(argv)
+    if args.actuators_baud is None:
+        args.actuators_baud = _vehicle_actuator_baud(args.vehicle)
     if args.check:
         from .selfcheck import run_checks
         return run_checks(args)

@@ -12,6 +12,10 @@ A links file describes the three emulated serial links of SITL:
 Every number is a ``{value, unit, source}`` quantity.  Rates are integers in
 ``baud``; the air rate of the radio is written in ``baud`` too, meaning bit/s
 (the loader has no bit/s unit; on a binary channel the two coincide).
+
+The actuator UART belongs to the vehicle as much as to the link: a vehicle file may state its Maestro's
+baud rate (``actuators.baud``, the vector-thrust family: vt6's 39-byte frame at 300 Hz needs more than
+115200 baud), and :func:`load_links` with that vehicle then times the actuator link's bytes at it.
 """
 from __future__ import annotations
 
@@ -19,6 +23,7 @@ from pathlib import Path
 
 from .loader import ParamError, Qty, Str, Tree, load, resolve
 
+DEFAULT_ACTUATOR_BAUD = 115200      # params/links/default.yaml's actuator link, for a vehicle that states none
 _BAUD = Qty("baud", 300.0, 20e6, integer=True)
 _UART = {
     "baud": _BAUD,
@@ -44,12 +49,23 @@ LINKS = {
 }
 
 
-def load_links(path: str | Path = "default") -> Tree:
-    """Load and validate a links file (a path, or a bare name under params/links/)."""
+def actuator_baud(vehicle: Tree) -> int | None:
+    """The baud rate of the vehicle's actuator UART (its Maestro's fixed rate), None if its file states none."""
+    section = vehicle.get("actuators")
+    return None if section is None else int(section.baud)
+
+
+def load_links(path: str | Path = "default", vehicle: Tree | None = None) -> Tree:
+    """Load and validate a links file (a path, or a bare name under params/links/); with ``vehicle``, the
+    actuator link at the vehicle's :func:`actuator_baud` when its file states one."""
     p = resolve(path, "links")
     links = load(p, LINKS)
     radio = links.radio
     if radio.packet_size > radio.buffer:
         raise ParamError(f"{p}: radio.packet_size: {radio.packet_size:g} B cannot exceed "
                          f"the radio buffer ({radio.buffer:g} B)")
+    baud = None if vehicle is None else actuator_baud(vehicle)
+    if baud is not None:
+        actuators = Tree(dict(links.actuators, baud=float(baud)), "actuators")
+        links = Tree(dict(links, actuators=actuators))
     return links

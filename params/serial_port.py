@@ -12,14 +12,31 @@ returned).  Tests drive programs through tests/fakes/ports.py's in-memory double
 """
 from __future__ import annotations
 
+import array
+import fcntl
 import os
 import select
+import sys
 import termios
 import tty
 
 _BAUD = {9600: termios.B9600, 19200: termios.B19200, 38400: termios.B38400, 57600: termios.B57600,
          115200: termios.B115200, 230400: termios.B230400, 460800: termios.B460800,
          921600: termios.B921600}
+#: Linux's termios2 for a rate with no Bxxx constant (the Maestro's 200000 baud): TCGETS2 / TCSETS2 and
+#: BOTHER in c_cflag with the rate in c_ispeed / c_ospeed (asm-generic/termbits.h, as pyserial sets it)
+_TCGETS2, _TCSETS2, _BOTHER, _CBAUD = 0x802C542A, 0x402C542B, 0o010000, 0o010017
+CUSTOM_BAUD = range(300, 4_000_001)
+
+
+def _set_custom_baud(fd: int, baud: int) -> None:
+    """termios2 with BOTHER: struct termios2 is c_iflag, c_oflag, c_cflag, c_lflag (4 x u32), c_line and
+    c_cc[19] (20 B, padded to 5 u32), then c_ispeed, c_ospeed (u32 at words 9 and 10)."""
+    buf = array.array("I", [0] * 11)
+    fcntl.ioctl(fd, _TCGETS2, buf)
+    buf[2] = (buf[2] & ~_CBAUD & 0xFFFFFFFF) | _BOTHER
+    buf[9] = buf[10] = baud
+    fcntl.ioctl(fd, _TCSETS2, buf)
 
 
 class SerialPortError(OSError):
@@ -30,8 +47,9 @@ class SerialPort:
     """A raw, non-blocking tty."""
 
     def __init__(self, path: str, baud: int = 115200):
-        if baud not in _BAUD:
-            raise SerialPortError(f"{path}: unsupported baud rate {baud} (one of {sorted(_BAUD)})")
+        if baud not in _BAUD and (sys.platform != "linux" or baud not in CUSTOM_BAUD):
+            raise SerialPortError(f"{path}: unsupported baud rate {baud} (one of {sorted(_BAUD)}, or on Linux "
+                                  f"any in [{CUSTOM_BAUD.start}, {CUSTOM_BAUD.stop - 1}])")
         try:
             self.fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
         except OSError as exc:
@@ -39,10 +57,13 @@ class SerialPort:
         self.path = path
         try:
             tty.setraw(self.fd)
-            attrs = termios.tcgetattr(self.fd)
-            attrs[4] = attrs[5] = _BAUD[baud]
-            termios.tcsetattr(self.fd, termios.TCSANOW, attrs)
-        except termios.error:
+            if baud in _BAUD:
+                attrs = termios.tcgetattr(self.fd)
+                attrs[4] = attrs[5] = _BAUD[baud]
+                termios.tcsetattr(self.fd, termios.TCSANOW, attrs)
+            else:
+                _set_custom_baud(self.fd, baud)
+        except (termios.error, OSError):
             pass  # a pty without a line discipline to configure: nothing to set
         self.bytes_in = 0
         self.bytes_out = 0

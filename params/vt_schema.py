@@ -31,13 +31,16 @@ import math
 
 import numpy as np
 
-from .loader import ListOf, Num, ParamError, Qty, Str, Tree, load, resolve
+from .link_schema import DEFAULT_ACTUATOR_BAUD
+from .loader import ListOf, Num, Optional_, ParamError, Qty, Str, Tree, load, resolve
 from .schema import FAMILY_LOADERS
 
 GRAVITY = 9.81
 _INERTIA = Qty("kg*m^2", -10.0, 10.0)
 FAMILY = "vector_thrust"
 MAX_ARMS = 12
+MAESTRO_BAUD_MAX = 200_000.0
+ACTUATOR_FRAME_HZ = 300        # one Set Multiple Targets frame per firmware cycle (firmware/params_store.LOOP_HZ)
 HOVER_MARGIN = 1.0   # the hover wrench must be reachable at this fraction (1 = exactly) of the limits
 
 VT_VEHICLE = {
@@ -88,6 +91,9 @@ VT_VEHICLE = {
     },
     "flight_controller": {"position": Qty("m", -1.0, 1.0, shape=(3,))},
     "mocap_markers": {"positions": Qty("m", -1.0, 1.0, shape=(4, 3))},
+    # the Maestro's UART (fixed baud rate; Pololu Maestro user's guide: 300 to 200 000 bps); absent: the
+    # links file's (115200)
+    "actuators": Optional_({"baud": Qty("baud", 300.0, MAESTRO_BAUD_MAX, integer=True)}),
 }
 
 
@@ -206,6 +212,12 @@ def _checks(v: Tree, file: str) -> None:
             raise fail(f"tilt.servo.{key}", f"{math.degrees(s[key]):.1f} deg: the tilt cone of "
                                             f"{math.degrees(t.cone):.1f} deg would command angles beyond the stop "
                                             f"(every servo range must contain [-cone, cone])")
+    baud = DEFAULT_ACTUATOR_BAUD if v.get("actuators") is None else v.actuators.baud
+    frame = 3 + 2 * 3 * n           # Set Multiple Targets of 3n channels (firmware/hal/maestro.frame_length)
+    if frame * 10 * ACTUATOR_FRAME_HZ > baud:
+        raise fail("actuators.baud", f"{baud:g} baud cannot carry the {frame}-byte frame of {3 * n} channels at "
+                                     f"{ACTUATOR_FRAME_HZ} Hz ({frame * 10 * ACTUATOR_FRAME_HZ} baud: 10 bits a byte); "
+                                     f"state a faster UART, up to the Maestro's {MAESTRO_BAUD_MAX:g}")
     if r.esc.pwm_min >= r.esc.pwm_max:
         raise fail("rotors.esc.pwm_min", "must be below pwm_max")
     if s.pwm_min >= s.pwm_max:

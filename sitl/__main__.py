@@ -104,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         vehicle, sensors = load_vehicle(args.vehicle), load_sensors(args.sensors)
-        links, scene = load_links(args.links), load_scene(args.scene)
+        links, scene = load_links(args.links, vehicle), load_scene(args.scene)   # the vehicle's actuator baud
         maestro = _maestro_settings(args.maestro, vehicle, links)
         # pybullet prints its banner on import: only once the files are good, so that a bad
         # file's message stays one line

@@ -44,3 +44,20 @@ def test_a_vanished_device_is_an_error_naming_the_path(pty_pair):
     with pytest.raises(SerialPortError, match=path):
         port.write(b"x" * 10)
     port.close()
+
+
+@pytest.mark.skipif(not os.uname().sysname == "Linux", reason="termios2 (BOTHER) is Linux's")
+def test_a_rate_without_a_termios_constant_is_set_through_termios2(pty_pair):
+    """The Maestro's fastest fixed rate, 200 000 baud (vt6's actuator UART), has no Bxxx constant."""
+    import array
+    import fcntl
+    from params.serial_port import _TCGETS2
+    master, path = pty_pair
+    port = SerialPort(path, 200_000)
+    buf = array.array("I", [0] * 11)
+    fcntl.ioctl(port.fd, _TCGETS2, buf)
+    assert buf[9] == buf[10] == 200_000
+    port.write(b"\x9f\x01")
+    assert os.read(master, 2) == b"\x9f\x01"
+    with pytest.raises(SerialPortError, match="unsupported baud rate"):
+        SerialPort(path, 5_000_000)

@@ -78,3 +78,20 @@ def _write(tmp_path, edit):
 def test_a_vehicle_that_cannot_fly_is_refused_saying_why(tmp_path, edit, reason):
     with pytest.raises(params.ParamError, match=reason):
         params.load_vehicle(_write(tmp_path, edit))
+
+
+def test_the_actuator_uart_is_the_vehicles_and_must_carry_its_frame(tmp_path):
+    """vt6's 39-byte Maestro frame at 300 Hz needs 117 000 baud: its file states 200 000 (the Maestro's
+    maximum), SITL's actuator link is timed at it, and the same hexa on 115200 is refused at load."""
+    from params.link_schema import actuator_baud, load_links
+    vt6, hquad = params.load_vehicle("vt6"), params.load_vehicle("hquad")
+    assert actuator_baud(vt6) == 200_000 and load_links("default", vt6).actuators.baud == 200_000
+    assert actuator_baud(hquad) is None and load_links("default", hquad).actuators.baud == 115_200
+    data = yaml.safe_load((VT3.parent / "vt6.yaml").read_text())
+    for baud, reason in ((115200, "cannot carry the 39-byte frame of 18 channels"),
+                         (250000, r"outside the allowed range \[300, 200000\]")):
+        data["actuators"]["baud"]["value"] = baud
+        p = tmp_path / "vt6_slow.yaml"
+        p.write_text(yaml.safe_dump(data))
+        with pytest.raises(params.ParamError, match=reason):
+            params.load_vehicle(p)

@@ -37,6 +37,7 @@ import sys
 from pathlib import Path
 
 from params import ParamError, load_vehicle
+from params.link_schema import DEFAULT_ACTUATOR_BAUD, actuator_baud
 
 SERIAL_TIMEOUT_S = 0.10
 """The Maestro's serial timeout: long against a cycle (3.3 ms) and a scheduling hiccup, short against a
@@ -62,11 +63,13 @@ def _wired(vehicle) -> tuple[int, list[tuple[str, bool, float, float]]]:
                       + [(name, False, servo.pwm_min, servo.pwm_max) for name in names])
 
 
-def settings_xml(vehicle, serial_timeout_s: float = SERIAL_TIMEOUT_S, baud: int = 115200) -> str:
+def settings_xml(vehicle, serial_timeout_s: float = SERIAL_TIMEOUT_S, baud: int | None = None) -> str:
     """The settings file for ``vehicle`` (a loaded vehicle tree), in the Maestro Control Center's format:
     the H-quad's channels 0..3 the ESCs, then the arm servos and the manipulator's when the vehicle has
     them; a vector-thrust vehicle's n ESCs, then its n alpha and n beta servos, on the smallest Mini
-    Maestro with 3n channels."""
+    Maestro with 3n channels.  ``baud``: the UART's fixed rate (default: the vehicle file's actuators.baud,
+    else 115200)."""
+    baud = baud or actuator_baud(vehicle) or DEFAULT_ACTUATOR_BAUD
     units = round(serial_timeout_s / 0.01)
     if not 1 <= units <= 65535:
         raise ValueError(f"serial timeout {serial_timeout_s} s is not in [0.01, 655.35] s")
@@ -109,7 +112,8 @@ def main(argv: list[str] | None = None) -> int:
                                  description="write the Maestro settings file of a vehicle "
                                              "(load it with: UscCmd --configure FILE)")
     ap.add_argument("--vehicle", default="hquad", help="vehicle file or name (params/vehicles/)")
-    ap.add_argument("--baud", type=int, default=115200, help="the UART's fixed baud rate (firmware --actuators-baud)")
+    ap.add_argument("--baud", type=int, help="the UART's fixed baud rate (firmware --actuators-baud; default: "
+                                             "the vehicle file's actuators.baud, else 115200)")
     ap.add_argument("--timeout", type=float, default=SERIAL_TIMEOUT_S, help="serial timeout, s")
     ap.add_argument("--out", type=Path, help="file to write (default: stdout)")
     args = ap.parse_args(argv)

@@ -63,3 +63,6 @@ mocap_markers:
     value: [[0.05, 0.03, 0.03], [-0.04, 0.04, 0.03], [-0.04, -0.05, 0.03], [0.06, -0.02, 0.03]]
     unit: m
     source: "assumption: four asymmetric markers on the body top"
+
+actuators:   # the Mini Maestro 12's UART: a 21-byte frame at 300 Hz = 63 000 baud
+  baud: {value: 115200, unit: baud, source: "as hquad's (params/links/default.yaml): 55 % of the UART"}

@@ -62,3 +62,6 @@ mocap_markers:
     value: [[0.06, 0.03, 0.035], [-0.05, 0.05, 0.035], [-0.05, -0.06, 0.035], [0.07, -0.02, 0.035]]
     unit: m
     source: "assumption: four asymmetric markers on the body top"
+
+actuators:   # the Mini Maestro 18's UART: 18 channels, a 39-byte frame at 300 Hz = 117 000 baud
+  baud: {value: 200000, unit: baud, source: "Pololu Maestro user's guide: fixed TTL serial baud rates up to 200 000 bps; 115200 cannot carry vt6's frame (58 % of 200 000)"}
