@@ -66,7 +66,7 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--radio", default="/dev/ttyUSB0", help="the XBee's serial device")
     ap.add_argument("--radio-baud", type=int, default=115200)
     ap.add_argument("--actuators", default="/dev/ttyACM0", help="the Maestro servo/ESC controller")
-    ap.add_argument("--actuators-baud", type=int, default=115200)
+    ap.add_argument("--actuators-baud", type=int, help="default: the vehicle file's actuators.baud, else 115200")
     ap.add_argument("--manipulator", action="store_true", help="the vehicle carries its 1-DOF arm")
     ap.add_argument("--rt-priority", type=int, default=80, help="SCHED_FIFO priority of the loop (0: none)")
     ap.add_argument("--cpu", type=_cpu, default="last", help="CPU to pin the loop to (default: the target's "

@@ -33,7 +33,7 @@ class FirmwareConfig:
     radio: str = "/dev/ttyUSB0"
     radio_baud: int = 115200
     actuators: str = "/dev/ttyACM0"
-    actuators_baud: int = 115200
+    actuators_baud: int | None = None      # None: the vehicle file's (params/link_schema.actuator_baud)
     rt_priority: int | None = 80
     cpu: int | None = None
     manipulator: bool = False
@@ -41,8 +41,9 @@ class FirmwareConfig:
     def args(self, target_dir: str) -> list[str]:
         a = ["--vehicle", self.vehicle, "--gains", self.gains, "--fc", self.fc, "--fc-baud", str(self.fc_baud),
              "--radio", self.radio, "--radio-baud", str(self.radio_baud), "--actuators", self.actuators,
-             "--actuators-baud", str(self.actuators_baud), "--params-file", f"{target_dir}/state/params.json",
-             "--signing-key", signing_key_path(target_dir)]
+             "--params-file", f"{target_dir}/state/params.json", "--signing-key", signing_key_path(target_dir)]
+        if self.actuators_baud is not None:
+            a += ["--actuators-baud", str(self.actuators_baud)]
         if self.rt_priority is not None:
             a += ["--rt-priority", str(self.rt_priority)]
         if self.cpu is not None:
