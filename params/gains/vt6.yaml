@@ -13,9 +13,9 @@ arc:
     unit: "1"
     source: "design choice, SI N*s/m (translation), N*m*s/rad (rotation): vt3's k2/m ~ 6 rad/s and k2/I ~ 30 rad/s kept for this vehicle's m and I"
   gamma:
-    value: [1.0, 0.01, 0.01, 0.01, 2.0e-4, 1.0e-4, 1.0e-4, 2.0e-4, 1.0e-4, 2.0e-4]
+    value: [0.4, 0.01, 0.01, 0.01, 2.0e-4, 1.0e-4, 1.0e-4, 2.0e-4, 1.0e-4, 2.0e-4]
     unit: "1"
-    source: "design choice, SI of Theta^2 / (W s): vt3's scaled by the mass ratio squared (Theta and its regressor both scale with the vehicle)"
+    source: "design choice, SI of Theta^2 / (W s): vt3's scaled by the mass ratio squared (Theta and its regressor both scale with the vehicle); the mass gain then 1.0 -> 0.4 for the stack, as vt3's was lowered (its state is 20-30 ms old there): at 1.0 the 4 s stack spiral ended 9.7 % heavy with position RMS 16.8 mm, at 0.4 within 0.02 % and 2.7 mm (harness: 0.13 %, 2.1 mm)"
   eps: {value: 10.0, unit: "1", source: "design choice, SI W: s^T B_s2 bound of (2.25) (twice vt3's, for twice the mass)"}
   k_s2_max:
     value: [3.0, 3.0, 3.0, 0.18, 0.18, 0.3]
