@@ -22,24 +22,22 @@ Telemetry: DEBUG_FLOAT_ARRAY "THETA_L" carries [T, tau_x, tau_y, tau_z] (this fa
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from params.physics import GRAVITY
 
-from .app import Firmware
 from .commander import Mode
 from .control.quad_pid import QuadCascade, QuadSetpoint, QuadState
 from .frames import wrap_pi
 from .params_store import LOOP_HZ, ParamStore
 from .quad_uplink import setpoint_of
-from .vt_uplink import PREDICT_MAX_S, VtLimits, VtUplink
+from .uplink_firmware import UplinkFirmware
+from .vt_uplink import PREDICT_MAX_S, VtLimits
 
 NO_CLIMB_THRUST = 0.9     # failsafe without a climb rate: this share of the hover thrust
 
 
-class QuadFirmware(Firmware):
+class QuadFirmware(UplinkFirmware):
     """The onboard program of a fixed-rotor quadcopter (see the module docstring)."""
 
     def __init__(self, vehicle, gains, store: ParamStore, devices, with_manipulator: bool = False, signing=None):
@@ -47,9 +45,6 @@ class QuadFirmware(Firmware):
             raise ValueError(f"vehicle '{vehicle.name}' is a quadcopter: it has no manipulator")
         super().__init__(vehicle, gains, store, devices, signing=signing)
         self.wrench = (0.0,) * 4
-        self.uplink = VtUplink(self.link, VtLimits(tilt_max=float(store.get("FS_ATT_MAX"))))
-        self._last_state_seq: int | None = None
-        self._error_inf = 0.0
 
     # ------------------------------------------------------------------ set-up and parameters
     def _init_control(self, vehicle, gains, store: ParamStore, with_manipulator: bool) -> None:
@@ -70,16 +65,7 @@ class QuadFirmware(Firmware):
 
     # ------------------------------------------------------------------ one cycle
     def _control(self, now: float, fc: bytes, radio: bytes) -> None:
-        self._read_inputs(now, fc, radio)
-        st, ref = self.uplink.state, self.uplink.reference
-        uplink_age = math.inf if st is None or ref is None else now - st.t_rx
-        if st is not None and st.seq != self._last_state_seq:
-            self._last_state_seq = st.seq
-            self._relay_mocap_yaw(now, round(st.t * 1e6) & 0xFFFFFFFF, st.yaw)
-        a = self.ahrs.latest
-        eta = self.estimate.eta(a.eta) if a is not None else np.zeros(3)
-        omega = a.omega if a is not None else np.zeros(3)
-        mode = self._update_mode(now, uplink_age, eta, self._error_inf)
+        st, ref, a, eta, omega, mode = self._cycle_inputs(now, fc, radio)
         dt = 1.0 / LOOP_HZ
         if mode == Mode.ARMED and st is not None and ref is not None and self.ahrs.age(now) < 0.1:
             age = min(max(now - st.t, 0.0), PREDICT_MAX_S)

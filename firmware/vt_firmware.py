@@ -26,26 +26,24 @@ Telemetry: DEBUG_FLOAT_ARRAY "THETA_L" carries Theta_hat = [m, m r_g, Ixx, Ixy, 
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from params.physics import GRAVITY
 
 from .allocation.vector_thrust import VectorThrustAllocator
-from .app import Firmware
 from .commander import Mode
 from .control.vt_arc import VectorThrustARC
 from .frames import rot_be, wrap_pi
 from .params_store import LOOP_HZ, ParamStore
 from .vt_params import vt_gains
 from .vt_predict import StatePredictor
-from .vt_uplink import PREDICT_MAX_S, VtLimits, VtUplink
+from .uplink_firmware import UplinkFirmware
+from .vt_uplink import PREDICT_MAX_S, VtLimits
 
 NO_CLIMB_THRUST = 0.9     # failsafe without a climb rate: this share of the ARC's vertical force
 
 
-class VectorThrustFirmware(Firmware):
+class VectorThrustFirmware(UplinkFirmware):
     """The onboard program of a vector-thrust vehicle (see the module docstring)."""
 
     def __init__(self, vehicle, gains, store: ParamStore, devices, with_manipulator: bool = False, signing=None):
@@ -56,10 +54,7 @@ class VectorThrustFirmware(Firmware):
         self.thrusts = [0.0] * n
         self.arms = [0.0] * (2 * n)          # [alpha_1..alpha_n, beta_1..beta_n]
         self.wrench = (0.0,) * 6
-        self.uplink = VtUplink(self.link, VtLimits(tilt_max=float(store.get("FS_ATT_MAX"))))
         self.predictor = StatePredictor(PREDICT_MAX_S, LOOP_HZ)
-        self._last_state_seq: int | None = None
-        self._error_inf = 0.0
 
     # ------------------------------------------------------------------ set-up and parameters
     def _init_control(self, vehicle, gains, store: ParamStore, with_manipulator: bool) -> None:
@@ -92,16 +87,7 @@ class VectorThrustFirmware(Firmware):
 
     # ------------------------------------------------------------------ one cycle
     def _control(self, now: float, fc: bytes, radio: bytes) -> None:
-        self._read_inputs(now, fc, radio)
-        st, ref = self.uplink.state, self.uplink.reference
-        uplink_age = math.inf if st is None or ref is None else now - st.t_rx
-        if st is not None and st.seq != self._last_state_seq:
-            self._last_state_seq = st.seq
-            self._relay_mocap_yaw(now, round(st.t * 1e6) & 0xFFFFFFFF, st.yaw)
-        a = self.ahrs.latest
-        eta = self.estimate.eta(a.eta) if a is not None else np.zeros(3)
-        omega = a.omega if a is not None else np.zeros(3)
-        mode = self._update_mode(now, uplink_age, eta, self._error_inf)
+        st, ref, a, eta, omega, mode = self._cycle_inputs(now, fc, radio)
         dt = 1.0 / LOOP_HZ
         if mode == Mode.ARMED and st is not None and ref is not None and self.ahrs.age(now) < 0.1:
             position, velocity = self.predictor.predict(st.t, st.position, st.velocity, now)
