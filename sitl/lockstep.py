@@ -8,6 +8,13 @@ waits for DONE(seq, t_ns, bytes written into each device it writes); sim time mo
 on only when every participant due at the current time has answered.  A participant
 that stops answering or disconnects raises ParticipantLost naming it.
 
+``tick_all`` does both halves at once.  A caller that knows when a participant's output
+is first needed may split them: ``begin_ticks`` sends the TICKs and ``collect`` waits for
+the DONEs, so that the simulation works on (physics, sensors) while the participants
+compute.  The participant sees the same TICKs either way; it is the caller's duty to
+change nothing the participant reads before collecting it (sitl/world.py collects each
+before the first instant its bytes could be delivered).
+
 This module is SITL's server of the protocol in docs/lockstep.md; its frames are
 sitl/lockstep_codec.py's (SITL's own codec).  In real-time mode the world paces
 itself with sitl/pacer.py instead.
@@ -94,6 +101,7 @@ class _Link:
     buf: bytearray = field(default_factory=bytearray)
     deadline: float = 0.0
     lost: bool = False
+    awaiting: Optional[tuple[int, int]] = None   # (seq, t_ns) of the TICK whose DONE is not in yet
 
 
 class LockstepServer:
@@ -257,7 +265,8 @@ class LockstepServer:
         """Tick one participant due at ``t_ns``; return the bytes it wrote per device."""
         if name not in self.due(t_ns):
             raise LockstepError(f"participant {name!r} is not due at sim t={_seconds(t_ns)}")
-        return self._run([self._links[name]], t_ns, {name: in_counts})[name]
+        self._send_tick(self._links[name], t_ns, in_counts)
+        return self.collect([name])[name]
 
     def tick_all(self, t_ns: int, in_counts: Mapping[str, Mapping[str, int]] = {}) -> dict[str, dict[str, int]]:
         """Tick every participant due at ``t_ns`` (TICKs go out first, so they work in
@@ -268,6 +277,13 @@ class LockstepServer:
         participant's tick lies before ``t_ns`` (the caller stepped past it) or counts
         are given for a participant not due now; ParticipantLost if one stops answering.
         """
+        return self.collect(self.begin_ticks(t_ns, in_counts))
+
+    def begin_ticks(self, t_ns: int, in_counts: Mapping[str, Mapping[str, int]] = {}) -> list[str]:
+        """The first half of :meth:`tick_all`: send the TICKs of every participant due at
+        ``t_ns`` and return their names (sorted); their schedules move on to their next
+        ticks at once, their DONEs are :meth:`collect`'s.  A participant whose previous
+        DONE has not been collected is an error of the caller's."""
         for link in self._links.values():
             if link.participant.next_t_ns < t_ns:
                 p = link.participant
@@ -278,11 +294,23 @@ class LockstepServer:
         stray = set(in_counts) - set(names)
         if stray:
             raise LockstepError(f"byte counts given for {sorted(stray)}, not due at sim t={_seconds(t_ns)}")
-        return self._run([self._links[n] for n in names], t_ns, in_counts)
+        for name in names:
+            self._send_tick(self._links[name], t_ns, in_counts.get(name, {}))
+        return names
 
-    def _run(self, links: list[_Link], t_ns: int, in_counts: Mapping[str, Mapping[str, int]]) -> dict[str, dict[str, int]]:
+    def awaiting(self) -> list[str]:
+        """Names of the participants ticked whose DONE has not been collected, sorted."""
+        return sorted(n for n, link in self._links.items() if link.awaiting is not None)
+
+    def collect(self, names: Optional[Iterable[str]] = None) -> dict[str, dict[str, int]]:
+        """Wait for the DONEs of ``names`` (default: every participant ticked and not yet
+        collected) and return {name: {device: bytes written}}; ParticipantLost if one
+        stops answering within the timeout, counted from its TICK."""
+        names = self.awaiting() if names is None else sorted(names)
+        links = [self._links[n] for n in names]
         for link in links:
-            self._send_tick(link, t_ns, in_counts.get(link.participant.name, {}))
+            if link.awaiting is None:
+                raise LockstepError(f"participant {link.participant.name!r} has no TICK to answer")
         waiting = {link.sock: link for link in links}
         written: dict[str, dict[str, int]] = {}
         while waiting:
@@ -291,13 +319,12 @@ class LockstepServer:
             if not readable:
                 for link in waiting.values():
                     if time.monotonic() >= link.deadline:
-                        p = link.participant
-                        self._lose(link, t_ns, "stopped answering",
-                                   f"no DONE for seq {p.next_seq} within {self.timeout_s} s")
+                        self._lose(link, "stopped answering",
+                                   f"no DONE for seq {link.awaiting[0]} within {self.timeout_s} s")
                 continue
             for sock in readable:
                 link = waiting[sock]
-                counts = self._receive_done(link, t_ns)
+                counts = self._receive_done(link)
                 if counts is not None:
                     written[link.participant.name] = counts
                     del waiting[sock]
@@ -307,27 +334,34 @@ class LockstepServer:
         p = link.participant
         if link.lost:
             raise LockstepError(f"participant {p.name!r} was lost earlier")
+        if link.awaiting is not None:
+            raise LockstepError(f"participant {p.name!r}'s DONE for seq {link.awaiting[0]} was not collected "
+                                f"before its TICK seq {p.next_seq}")
         unknown = set(counts) - set(p.reads)
         if unknown:
             raise LockstepError(f"participant {p.name!r} does not read {sorted(unknown)} (reads {list(p.reads)})")
+        link.awaiting = (p.next_seq, t_ns)
         if link.buf:
-            self._lose(link, t_ns, "broke the protocol", f"sent {len(link.buf)} bytes before TICK seq {p.next_seq}")
+            self._lose(link, "broke the protocol", f"sent {len(link.buf)} bytes before TICK seq {p.next_seq}")
         frame = link.tick.pack(link.tick.size - 2, codec.TICK, p.next_seq, t_ns, len(p.reads),
                                *(counts.get(dev, 0) for dev in p.reads))
         try:
             link.sock.sendall(frame)
         except OSError as exc:
-            self._lose(link, t_ns, "disconnected", f"TICK seq {p.next_seq} not delivered: {exc.strerror or exc}")
+            self._lose(link, "disconnected", f"TICK seq {p.next_seq} not delivered: {exc.strerror or exc}")
         link.deadline = time.monotonic() + self.timeout_s
+        p.next_seq += 1
+        p.next_t_ns = tick_time_ns(p.next_seq, p.rate_hz)
 
-    def _receive_done(self, link: _Link, t_ns: int) -> Optional[dict[str, int]]:
+    def _receive_done(self, link: _Link) -> Optional[dict[str, int]]:
         p = link.participant
+        seq, t_ns = link.awaiting
         try:
             chunk = link.sock.recv(65536)
         except OSError:
             chunk = b""
         if not chunk:
-            self._lose(link, t_ns, "disconnected", f"while SITL waited for DONE for seq {p.next_seq}")
+            self._lose(link, "disconnected", f"while SITL waited for DONE for seq {seq}")
         link.buf += chunk
         try:
             kind, body, end = codec.split_frame(link.buf)
@@ -335,24 +369,26 @@ class LockstepServer:
                 return None
             if kind != codec.DONE:
                 raise codec.Malformed(f"frame type 0x{kind:02x} instead of DONE")
-            seq, done_t, counts = codec.decode_done(body)
+            done_seq, done_t, counts = codec.decode_done(body)
         except codec.Malformed as exc:
-            self._lose(link, t_ns, "broke the protocol", str(exc))
+            self._lose(link, "broke the protocol", str(exc))
         del link.buf[:end]
-        if (seq, done_t) != (p.next_seq, t_ns):
-            self._lose(link, t_ns, "broke the protocol",
-                       f"DONE(seq {seq}, t_ns {done_t}) answers TICK(seq {p.next_seq}, t_ns {t_ns})")
+        if (done_seq, done_t) != (seq, t_ns):
+            self._lose(link, "broke the protocol",
+                       f"DONE(seq {done_seq}, t_ns {done_t}) answers TICK(seq {seq}, t_ns {t_ns})")
         if len(counts) != len(p.writes):
-            self._lose(link, t_ns, "broke the protocol",
+            self._lose(link, "broke the protocol",
                        f"{len(counts)} write counts for {len(p.writes)} written devices")
-        p.next_seq += 1
-        p.next_t_ns = tick_time_ns(p.next_seq, p.rate_hz)
+        link.awaiting = None
         return dict(zip(p.writes, counts))
 
-    def _lose(self, link: _Link, t_ns: int, what: str, detail: str) -> None:
+    def _lose(self, link: _Link, what: str, detail: str) -> None:
+        """Close ``link`` and raise ParticipantLost at the tick it was given (or is due next)."""
         link.lost = True
         link.sock.close()
-        raise ParticipantLost(link.participant.name, link.participant.next_seq, t_ns, what, detail)
+        p = link.participant
+        seq, t_ns = link.awaiting or (p.next_seq, p.next_t_ns)
+        raise ParticipantLost(p.name, seq, t_ns, what, detail)
 
     # teardown
     def shutdown(self, reason: str = "simulation ended") -> None:

@@ -21,8 +21,9 @@ Per physics step at sim time t (integer ns): sensors sample the true state
 when due and push their output into the link models; the participants due at
 t get a lockstep TICK carrying the bytes delivered into each of their devices
 since their last tick (``mocap`` counts samples published); their DONE says
-what they wrote, which the world reads exactly and stamps with t; actuator
-bytes reach the actuator board when the UART model says; the plant steps.
+what they wrote, which the world reads exactly and stamps with t (when it
+is first needed: sitl/handoff.py); actuator bytes reach the actuator board
+when the UART model says; the plant steps.
 
 A rig world (``WorldConfig.rig``, docs/rig.md) flies the vehicle on the robot arm instead:
 sitl/rig/stage.py's rig is the plant, its pose output takes the mocap's place on
@@ -57,6 +58,7 @@ from .contacts import ContactMonitor
 from .devices.maestro_settings import MaestroSettings
 from .families import make_board, make_plant
 from .links import DeviceLink, Link, open_device, open_radio
+from .handoff import Handoff
 from .latency import LatencyProbe
 from .lockstep import LockstepServer
 from .pacer import RealTimePacer
@@ -197,6 +199,7 @@ class World:
         self._tick_due = NEVER
         self._devices_due = 0
         self._ticking = False    # participants registered: bytes move at their ticks only
+        self._handoff = Handoff(self)   # the participants ticked whose DONE is not collected yet
         self.stats = WorldStats()
         # what the experiments are scored on, measured on the true plant
         self.tunnel_min_clearance: float | None = None
@@ -283,31 +286,15 @@ class World:
             self._pending["firmware"]["radio"] += into.into_b
 
     def _tick(self, t_ns: int, due: list[str]) -> bytes:
-        """Tick the participants ``due`` at t; returns the actuator bytes that reached the board by t."""
+        """Tick the participants ``due`` at t; returns the actuator bytes that reached the board by t.
+        The DONEs are collected when first needed (sitl/handoff.py): the world steps on meanwhile."""
+        early = self._handoff.collect()     # the radio moves now: everyone's bytes first
         self._deliver(t_ns, self._poller.ready())
         counts = {name: dict(self._pending[name]) for name in due if name in self._pending}
-        w0 = time.perf_counter()
-        out = self.server.tick_all(t_ns, counts)
-        self.stats.wait_s += time.perf_counter() - w0
+        early += self._handoff.begin(t_ns, due, counts)
         self._tick_due = self.server.next_due_ns()
-        for name in due:
-            self.stats.ticks[name] = self.stats.ticks.get(name, 0) + 1
-            if name in self._pending:
-                for k in self._pending[name]:
-                    self._pending[name][k] = 0
-        fw, gd = out.get("firmware", {}), out.get("ground", {})
-        if "rig" in out:
-            self.rig.take(t_ns, out["rig"])
-        if "firmware" in due:
-            self.latency.firmware_tick(t_ns, fw.get("actuators", 0) * self._act_byte_ns)
-        # what the programs wrote enters the link models at t
-        ready = self._poller.ready()
-        radio, act = self.radio, self.actuators
-        into = radio.pump(t_ns, expect=(gd.get("radio", 0), fw.get("radio", 0)),
-                          read=(radio.a in ready, radio.b in ready))
-        self._pending["ground"]["radio"] += into.into_a
-        self._pending["firmware"]["radio"] += into.into_b
-        return act.received(t_ns, expect=fw.get("actuators", 0), read=act.endpoint in ready)
+        wire = self.actuators.from_program
+        return early + (wire.deliver(t_ns) if t_ns >= wire.next_due_ns else b"")
 
     def _run_devices(self, t_ns: int) -> bytes:
         """Real time, or lockstep with nobody to wait for: the devices run on their own, every
@@ -339,8 +326,9 @@ class World:
         elif t_ns >= self._tick_due and (due := self.server.due(t_ns)):
             data = self._tick(t_ns, due)
         else:   # bytes only move at ticks
+            data = self._handoff.at_step()
             wire = self.actuators.from_program
-            data = wire.deliver(t_ns) if t_ns >= wire.next_due_ns else b""
+            data += wire.deliver(t_ns) if t_ns >= wire.next_due_ns else b""
         board = self.board
         changed = board.feed(data, plant.t) if data else False
         if plant.t >= board.timeout_at:      # the controller's serial timeout: no command from the firmware
@@ -412,6 +400,7 @@ class World:
                 self.step()
                 if on_step is not None and on_step(self):
                     break
+            self._handoff.collect()   # the last ticks' bytes enter the links (and their statistics)
         finally:   # also when a participant is lost: the summary says how far the run got
             self.stats.wall_s += time.perf_counter() - wall0
             self.stats.sim_s += self.plant.t - t0

@@ -234,6 +234,66 @@ def test_300hz_and_120hz_interleave_under_the_barrier(server, spawn, tmp_path):
     assert overlapped >= 0.9 * len(both)
 
 
+def test_ticks_begun_and_collected_later_are_the_ticks_of_tick_all(server, spawn, tmp_path):
+    """begin_ticks moves the schedule on at once; collect, later and in either order, gives each
+    participant's echo of its own tick; the participants see the TICKs tick_all would send."""
+    logs = {"firmware": tmp_path / "fw.json", "ground": tmp_path / "gnd.json"}
+    procs = [spawn(server.address, "firmware", 300, ["ahrs"], ["esc", "radio"], log=logs["firmware"]),
+             spawn(server.address, "ground", 120, ["mocap"], ["radio"], work_ms=2, log=logs["ground"])]
+    server.wait_for_participants(["firmware", "ground"])
+    t, record = 0, []
+    while t < ONE_S // 10:
+        if server.awaiting() == ["ground"] and "ground" in server.due(t):
+            server.collect(["ground"])       # a participant is collected before its next TICK
+        due = server.due(t)
+        counts = {n: in_counts_for(server.participants[n].next_seq, server.participants[n].reads) for n in due}
+        seqs = {n: server.participants[n].next_seq for n in due}
+        assert server.begin_ticks(t, counts) == due
+        assert server.awaiting() == sorted(set(due) | set(server.awaiting()))
+        assert all(server.participants[n].next_seq == seqs[n] + 1 for n in due)
+        if "firmware" in due:     # the firmware at once, the ground (2 ms of work) at its next tick
+            written = server.collect(["firmware"])
+            assert written == {"firmware": echo_counts(seqs["firmware"], counts["firmware"], ["esc", "radio"])}
+        record += [(n, seqs[n], t) for n in due]
+        t = server.next_due_ns()
+    assert server.awaiting() in ([], ["ground"])
+    server.collect()
+    assert server.awaiting() == []
+    server.close()
+    for proc in procs:
+        assert proc.wait(timeout=10) == 0
+    events = {n: json.loads(p.read_text()) for n, p in logs.items()}
+    for name in logs:
+        assert [(e["seq"], e["t_ns"]) for e in events[name]] == [(k, t) for n, k, t in record if n == name]
+
+
+def test_a_tick_before_the_last_done_is_collected_is_refused(server, spawn):
+    spawn(server.address, "firmware", 300, ["ahrs"], ["esc"])
+    server.wait_for_participants(["firmware"])
+    assert server.begin_ticks(0) == ["firmware"]
+    with pytest.raises(sl.LockstepError, match="DONE for seq 0 was not collected before its TICK seq 1"):
+        server.begin_ticks(server.next_due_ns())
+    assert server.collect(["firmware"]) == {"firmware": echo_counts(0, {"ahrs": 0}, ["esc"])}
+    with pytest.raises(sl.LockstepError, match="has no TICK to answer"):
+        server.collect(["firmware"])
+
+
+def test_a_hung_participant_collected_late_is_named_at_its_tick(spawn):
+    """The timeout runs from the TICK, and the loss names the tick the DONE answers."""
+    with sl.LockstepServer(0, timeout_s=0.5) as srv:
+        spawn(srv.address, "firmware", 300, ["ahrs"], ["esc"], hang_at=3)
+        srv.wait_for_participants(["firmware"])
+        for _ in range(3):
+            srv.tick_all(srv.next_due_ns())
+        srv.begin_ticks(srv.next_due_ns())
+        time.sleep(0.6)                  # the world works on past the timeout
+        start = time.monotonic()
+        with pytest.raises(sl.ParticipantLost) as info:
+            srv.collect()
+        assert time.monotonic() - start < 0.2
+    assert (info.value.name, info.value.seq, info.value.t_ns) == ("firmware", 3, 10_000_000)
+
+
 def test_a_hung_participant_is_reported_by_name_within_the_timeout(spawn):
     with sl.LockstepServer(0, timeout_s=0.5) as srv:
         spawn(srv.address, "firmware", 300, ["ahrs"], ["esc"], hang_at=10)
