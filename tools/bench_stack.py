@@ -5,7 +5,9 @@ Figures: ``stack_rtf`` (sim seconds per wall second of the world's run, median o
 runs), ``ground_cycle_us_p99`` and the firmware's cycle figures as the programs
 measured them in the run, and ``mocap_to_actuator_ms`` (median and p99): from a
 mocap capture to the first actuator command computed from the setpoint that
-answers it, measured by the world on the emulated links (sitl.json).
+answers it, measured by the world on the emulated links (sitl.json), and beside it
+``mocap_to_actuator_floor_ms``, the modelled chain's floor computed from the params
+(tools/latency_floor.py: the sum of its terms with no queueing anywhere).
 """
 from __future__ import annotations
 
@@ -15,8 +17,9 @@ import tempfile
 from pathlib import Path
 
 from ground.launcher import launch
+from tools.latency_floor import floor_terms
 
-RUNS = 2
+RUNS = 3
 DURATION = 12.0
 
 
@@ -38,4 +41,5 @@ def run() -> dict:
     med = statistics.median
     return {"stack_rtf": med(rtf), "stack_rtf_runs": len(rtf), "ground_cycle_us_p99": med(g99),
             "stack_firmware_cycle_us_p50": med(f50), "stack_firmware_cycle_us_p99": med(f99),
-            "mocap_to_actuator_ms": med(lat50), "mocap_to_actuator_ms_p99": med(lat99)}
+            "mocap_to_actuator_ms": med(lat50), "mocap_to_actuator_floor_ms": floor_terms()["floor"],
+            "mocap_to_actuator_ms_p99": med(lat99)}
