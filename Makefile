@@ -11,6 +11,8 @@ SEED     ?= 1
 DURATION ?=
 OUT      ?=
 GUI      ?= 0
+RADIO_LOSS ?=
+FAULT    ?=
 
 .PHONY: sitl test fuzz bench experiments rig-experiments venv clean deploy hil
 
@@ -25,7 +27,8 @@ venv: $(STAMP)
 sitl: $(STAMP)
 	$(PY) -m ground sitl --vehicle $(if $(filter rig-%,$(SCENARIO)),quad,$(VEHICLE)) --scenario $(SCENARIO) --seed $(SEED) \
 	  $(if $(DURATION),--duration $(DURATION)) $(if $(OUT),--out $(OUT)) \
-	  $(if $(filter 1,$(GUI)),--gui)
+	  $(if $(filter 1,$(GUI)),--gui) $(if $(RADIO_LOSS),--radio-loss $(RADIO_LOSS)) \
+	  $(foreach f,$(FAULT),--fault $(f))
 
 test: $(STAMP)
 	@# the vector-thrust allocation's compiled kernels into numba's cache (once per source change),
@@ -56,6 +59,8 @@ experiments: $(STAMP)
 	$(PY) -m pytest -q tests/experiments/vt3_operators_by_hand.py
 	@echo "== vt3 spiral (seed 2.5)"
 	$(PY) -m ground sitl --vehicle vt3 --scenario spiral --seed $(SEED)
+	@echo "== the fault-injection matrix (docs/faults.md): runs/faults/results.md"
+	$(PY) -m ground.fault_matrix --seed $(SEED) --out runs/faults
 
 # the firmware onto a companion computer over SSH (docs/deploy.md); HOST=user@host is required
 TARGET_DIR ?= /opt/arcflight

@@ -17,13 +17,14 @@ import sys
 import time
 from pathlib import Path
 
+from params.faults import FaultError, add_fault_options
 from params.signing_key import SigningKeyError
 
 from .mavlink_client import (DEFAULT_URL, EXIT_INTERRUPTED, EXIT_NO_VEHICLE, EXIT_OK, EXIT_REFUSED, EXIT_USAGE, CliError,
                              Vehicle, tool_actuators, tool_limits)
 
 EXAMPLES = {
-    "sitl": "arcflight sitl --scenario circle --seed 3\n  arcflight sitl --vehicle vt3 --scenario spiral   # seed 2.5\n  arcflight sitl --scenario idle --realtime 1   # a world waiting for MAVSDK/MAVProxy\n  arcflight sitl --scenario rig-step   # seed 3.4: the quad on the robot arm (vehicle quad)\n  arcflight sitl --scenario idle --scene board --manipulator   # fly the drilling by hand",
+    "sitl": "arcflight sitl --scenario circle --seed 3\n  arcflight sitl --vehicle vt3 --scenario spiral   # seed 2.5\n  arcflight sitl --scenario idle --realtime 1   # a world waiting for MAVSDK/MAVProxy\n  arcflight sitl --scenario rig-step   # seed 3.4: the quad on the robot arm (vehicle quad)\n  arcflight sitl --scenario idle --scene board --manipulator   # fly the drilling by hand\n  arcflight sitl --scenario hover --fault firmware-kill@6   # judged: motors off, vehicle lost reported\n  arcflight sitl --scenario circle --radio-loss 0.3 --fault radio-blackout@8,for=2   # docs/faults.md",
     "status": "arcflight status            # live, Ctrl-C to stop\n  arcflight status --once --json",
     "arm": "arcflight arm\n  arcflight arm --force",
     "disarm": "arcflight disarm",
@@ -46,6 +47,8 @@ def cmd_sitl(args) -> int:
     from .rig_launch import launch_rig
     from .scenarios import is_rig_scenario
     if args.scenario == "idle":
+        if getattr(args, "fault", None) or getattr(args, "radio_loss", None) is not None:
+            raise CliError("--fault and --radio-loss are for an experiment (--scenario hover, circle, ...)")
         from .launcher import launch_idle
         ports = tuple(int(p) for p in args.gcs_ports.split(","))
         with sigterm_as_interrupt():
@@ -53,10 +56,22 @@ def cmd_sitl(args) -> int:
                                scene=args.scene, manipulator=args.manipulator, vehicle=args.vehicle or "hquad")
     if getattr(args, "scene", None) is not None or getattr(args, "manipulator", False):
         raise CliError("--scene and --manipulator are for --scenario idle (an experiment has its own)")
-    with sigterm_as_interrupt():
-        fly = launch_rig if is_rig_scenario(args.scenario) else launch   # the rig's: ground/rig_launch.py
-        summary = fly(args.scenario, args.seed, args.duration, args.out, args.gui, args.realtime,
-                      vehicle=getattr(args, "vehicle", None), quiet=args.json, links=getattr(args, "links", "default"))
+    faulted = bool(getattr(args, "fault", None)) or getattr(args, "radio_loss", None) is not None
+    if faulted and is_rig_scenario(args.scenario):
+        raise CliError("--fault and --radio-loss are not for a rig scenario (the rig's rotor faults: docs/rig.md)")
+    try:
+        with sigterm_as_interrupt():
+            if is_rig_scenario(args.scenario):      # the rig's: ground/rig_launch.py
+                summary = launch_rig(args.scenario, args.seed, args.duration, args.out, args.gui, args.realtime,
+                                     vehicle=getattr(args, "vehicle", None), quiet=args.json,
+                                     links=getattr(args, "links", "default"))
+            else:
+                summary = launch(args.scenario, args.seed, args.duration, args.out, args.gui, args.realtime,
+                                 vehicle=getattr(args, "vehicle", None), quiet=args.json,
+                                 links=getattr(args, "links", "default"), faults=getattr(args, "fault", ()),
+                                 radio_loss=getattr(args, "radio_loss", None))
+    except FaultError as exc:          # checked before anything starts
+        raise CliError(str(exc)) from None
     _print(summary, args.json, title=f"{args.scenario}: summary")
     if summary.get("failure"):             # an unscored run is a failed run
         print(f"arcflight sitl: {args.scenario} failed: {summary['failure']}", file=sys.stderr)
@@ -351,6 +366,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--links", default="default",
                    help="the emulated links' file (params/links/ name or path: baud, radio loss, latency)")
     p.add_argument("--gcs-ports", default="14550,14540", help="scenario idle: UDP ports for a GCS and an API client")
+    add_fault_options(p)
     p.add_argument("--scene", choices=["open", "board", "shelf", "tunnel"],
                    help="scenario idle: the world around the vehicle (default open)")
     p.add_argument("--manipulator", action="store_true",

@@ -33,6 +33,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from params.faults import add_fault_options, check_faults, check_radio_loss, write_radio_loss_links
 from params.signing_key import SigningKeyError, create_key, load_key
 
 from .experiments import scenario_vehicle
@@ -50,7 +51,8 @@ def free_port() -> int:
 
 
 #: what a run writes into its folder and the launcher or the scorer reads back: cleared before a run
-RUN_OUTPUTS = ("sitl-devices.json", "sitl.json", "summary.json", "log.ulg", "timing.ulg", "firmware-params.json")
+RUN_OUTPUTS = ("sitl-devices.json", "sitl.json", "summary.json", "log.ulg", "timing.ulg", "firmware-params.json",
+               "pids.json")
 EXIT_USAGE = 2
 
 
@@ -144,6 +146,9 @@ class Run:
         p = subprocess.Popen([PY, *args], stdout=log, stderr=subprocess.STDOUT, env=env,
                              preexec_fn=_die_with_parent if sys.platform == "linux" else None)
         self.procs[name] = p
+        tmp = self.out / "pids.json.tmp"      # for the world's process faults (sitl/fault_injection.py)
+        tmp.write_text(json.dumps({n: q.pid for n, q in self.procs.items()}))
+        tmp.replace(self.out / "pids.json")
         return p
 
     def wait_file(self, path: Path, timeout: float, watch: str) -> dict:
@@ -172,6 +177,7 @@ class Run:
         for p in self.procs.values():
             if p.poll() is None:
                 p.terminate()
+                p.send_signal(signal.SIGCONT)      # a hung (stopped) program takes its SIGTERM too
         deadline = time.monotonic() + timeout
         for p in self.procs.values():
             try:
@@ -184,7 +190,8 @@ class Run:
 def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Path | None = None,
            gui: bool = False, realtime: float = 0.0, vehicle: str | None = None, quiet: bool = False,
            devices_hook=None, firmware: bool = True, signing_key: str | os.PathLike | None = None,
-           links: str | Path = "default", sensors: str | None = None, gains: str | None = None) -> dict:
+           links: str | Path = "default", sensors: str | None = None, gains: str | None = None,
+           faults=(), radio_loss: float | None = None) -> dict:
     """Fly ``scenario`` in SITL; returns the summary (also written to <out>/summary.json; its
     ``failure`` is not None for a run that did not fly its scenario).  ``links``: the emulated
     links' file (params/links/, e.g. a radio with more loss); ``sensors`` (the world's) and
@@ -195,24 +202,31 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
     hardware-in-the-loop run's tap, tools/hil.py); ``firmware`` False: it runs elsewhere (a bench's
     companion computer on serial adapters) and is not started here.  ``signing_key``: the radio's
     key file (default: $ARCFLIGHT_SIGNING_KEY, else one made for the run; a firmware that runs
-    elsewhere must be given the same key)."""
+    elsewhere must be given the same key).  ``faults``: ``NAME@T[,key=value]`` texts (params/faults.py) the
+    world injects, judged by ground/fault_criteria.py into the summary's ``faults`` (``failure`` then
+    says which criterion failed); ``radio_loss``: the radio's packet loss, over the links file's."""
     if is_rig_scenario(scenario):                       # seed 3.4: the vehicle on the robot arm
         raise ValueError(f"{scenario} is a rig scenario: arcflight sitl (make sitl SCENARIO={scenario}) flies it "
                          f"(ground/rig_launch.py)")
     vehicle = vehicle or scenario_vehicle(scenario)     # chapter 5's scenarios fly a tool vehicle
     exp = build(scenario, duration, vehicle)
+    faults, radio_loss = check_faults(faults, exp.duration), check_radio_loss(radio_loss)   # before anything starts
     out = out or default_run_dir(scenario)
     prepare_run_dir(out)
+    if radio_loss is not None:
+        links = write_radio_loss_links(links, radio_loss, out / "links.yaml")
     fw_signing, ground_signing = radio_signing_args(out, signing_key)
     bus_ep = f"tcp/127.0.0.1:{free_port()}"
     start = exp.setpoint(0.0).pos
     run = Run(out)
     wall0 = time.perf_counter()
+    exit_codes: dict = {}
     try:
         sitl_args = ["-m", "sitl", "--vehicle", vehicle, "--scene", exp.scene, "--run", str(out),
                      "--duration", f"{exp.duration:.6f}", "--seed", str(seed), f"--start={start[0]},{start[1]}",
                      "--planned", *exp.planned_contacts,
-                     "--bus", bus_ep, "--realtime", str(realtime), "--links", str(links), "--recorders", "logger"]
+                     "--bus", bus_ep, "--realtime", str(realtime), "--links", str(links), "--recorders", "logger",
+                     *[f"--fault={f.text()}" for f in faults]]
         sitl_args += ["--sensors", str(sensors)] if sensors else []
         gains_args = ["--gains", str(gains)] if gains else []
         if exp.with_manipulator:
@@ -250,6 +264,7 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
             except subprocess.TimeoutExpired:
                 pass
         time.sleep(0.3)   # the logger drains what is still in flight
+        exit_codes = {name: p.poll() for name, p in run.procs.items()}
     finally:
         run.stop()
     from .plots import plot_run
@@ -259,6 +274,9 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
         summary = summarise(out, exp, seed, wall_s=wall_s)
     except SummaryError as exc:           # no log, no sitl.json: a failed run, said so (not a traceback)
         summary = failed_summary(exp, seed, wall_s, str(exc))
+    if faults:
+        from .fault_matrix import judge_run
+        judge_run(summary, out, exp, faults, vehicle, exit_codes)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True))
     if summary["scored_samples"]:
         plot_run(out, exp)
@@ -337,11 +355,12 @@ def main(argv: list[str] | None = None) -> int:
                                           "else a new key in the run folder)")
     ap.add_argument("--vehicle", help="vehicle file or name (params/vehicles/; default: the scenario's, hquad but "
                                       "chapter 5's hquad_drill, hquad_screw)")
+    add_fault_options(ap)
     args = ap.parse_args(argv)
     try:
         with sigterm_as_interrupt():
             summary = launch(args.scenario, args.seed, args.duration, args.out, args.gui, args.realtime,
-                             args.vehicle, signing_key=args.signing_key)
+                             args.vehicle, signing_key=args.signing_key, faults=args.fault, radio_loss=args.radio_loss)
     except (RuntimeError, ValueError, SigningKeyError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 from params import ParamError, bus, load_links, load_scene, load_sensors, load_vehicle
+from params.faults import FAULTS, FaultError, check_faults
 from params.loader import PARAMS_DIR
 from params.rig_schema import load_rig
 
@@ -98,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rig", help="rig file (params/rig/): the vehicle flies on the arm (docs/rig.md); no scene")
     ap.add_argument("--rotor-fault", action="append", default=[], type=_numbers(3), metavar="ROTOR,SPEED,T",
                     help="on a rig: rotor ROTOR at fraction SPEED of its commanded speed from T s (repeatable)")
+    ap.add_argument("--fault", action="append", default=[], metavar="NAME@T[,key=value]",
+                    help=f"inject a fault at T s of sim time (repeatable; docs/faults.md): {', '.join(FAULTS)}")
     args = ap.parse_args(argv)
 
     from .lockstep import LockstepError
@@ -106,6 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         vehicle, sensors = load_vehicle(args.vehicle), load_sensors(args.sensors)
         links, scene = load_links(args.links, vehicle), load_scene(args.scene)   # the vehicle's actuator baud
         maestro = _maestro_settings(args.maestro, vehicle, links)
+        faults = check_faults(args.fault, args.duration)
         # pybullet prints its banner on import: only once the files are good, so that a bad
         # file's message stays one line
         from .world import World, WorldConfig
@@ -116,10 +120,11 @@ def main(argv: list[str] | None = None) -> int:
                           dev_dir=args.run / "dev", start_position=(x0, y0, 0.0),
                           with_manipulator=args.manipulator, planned_contacts=tuple(args.planned), wind_mean=args.wind,
                           wind_gust_std=args.gust, maestro=maestro,
-                          rig=load_rig(args.rig) if args.rig else None, rotor_faults=tuple(args.rotor_fault))
+                          rig=load_rig(args.rig) if args.rig else None, rotor_faults=tuple(args.rotor_fault),
+                          faults=faults, pids_file=args.run / "pids.json")
         args.run.mkdir(parents=True, exist_ok=True)
         world = World(cfg)
-    except (ParamError, ValueError, OSError, bus.BusError) as exc:
+    except (ParamError, FaultError, ValueError, OSError, bus.BusError) as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
         return 2
     signal.signal(signal.SIGTERM, _terminate)
@@ -162,7 +167,9 @@ def main(argv: list[str] | None = None) -> int:
                    "mocap_to_actuator_ms": world.latency.summary(),
                    "tunnel_min_clearance_m": world.tunnel_min_clearance,
                    "board_force": world.board_force,
-                   "work": world.work.summary() if world.work is not None else None}
+                   "work": world.work.summary() if world.work is not None else None,
+                   "faults": {**world.faults.summary(),
+                              "participants_dropped": world.server.dropped if world.server else {}}}
         if world.rig is not None:
             summary["rig"] = world.rig.summary()
             world.rig.save_truth(args.run / "rig-truth.npz")

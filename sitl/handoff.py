@@ -34,7 +34,7 @@ class Handoff:
         """TICK the participants ``due`` at t; those collected "now" are; returns the actuator
         bytes they sent that reached the board by t (none: a byte takes its line time)."""
         w = self.world
-        w.server.begin_ticks(t_ns, counts)
+        due = w.server.begin_ticks(t_ns, counts)        # less one a fault injection has just dropped
         for name in due:
             self.in_flight[name] = t_ns
             w.stats.ticks[name] = w.stats.ticks.get(name, 0) + 1
@@ -60,7 +60,9 @@ class Handoff:
         radio, act = w.radio, w.actuators
         data = b""
         for name in names:
-            t_ns, wrote = self.in_flight.pop(name), out[name]
+            t_ns, wrote = self.in_flight.pop(name), out.get(name)
+            if wrote is None:        # dropped (an expendable participant a fault killed): wrote nothing
+                continue
             if name == "rig":
                 w.rig.take(t_ns, wrote)
             elif name == "firmware":

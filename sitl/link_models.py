@@ -284,6 +284,18 @@ class XBeeRadio(LinkModel):
                    air_overhead=int(p.air_overhead), mac_time_ns=_ns(p.mac_time),
                    air_latency_ns=_ns(p.air_latency), p_loss=p.p_loss, ber=p.ber)
 
+    @property
+    def channel(self) -> tuple[float, float]:
+        """(p_loss, ber) of the packets that leave from now on."""
+        return self._p_loss, self._ber
+
+    def set_channel(self, p_loss: float, ber: float) -> None:
+        """Change the loss and bit-error rate of the packets that leave from now on (a fault's
+        blackout or noise burst, sitl/fault_injection.py); ValueError out of range as in the constructor."""
+        if not (0.0 <= p_loss <= 1.0 and 0.0 <= ber <= 0.5):
+            raise ValueError(f"p_loss {p_loss} must be in [0, 1] and ber {ber} in [0, 0.5]")
+        self._p_loss, self._ber = float(p_loss), float(ber)
+
     def air_time_ns(self, n: int) -> int:
         """Air time of a packet of ``n`` payload bytes (ns, rounded up)."""
         return -(-(n + self._air_overhead) * 8 * _NS // self._air_rate)

@@ -110,6 +110,8 @@ class LockstepServer:
     bind: a TCP port on 127.0.0.1 (int, or ``("127.0.0.1", port)``; 0 picks a free
     one) or a Unix socket path (str).  timeout_s: wall-clock limit on each DONE.
     Participants register once, in ``wait_for_participants``; tick times start at 0.
+    A participant named in :attr:`expendable` (one a fault injection kills or hangs) is dropped
+    when lost -- recorded in :attr:`dropped` -- and time goes on with the others.
     """
 
     def __init__(self, bind: Bind = DEFAULT_PORT, timeout_s: float = 5.0) -> None:
@@ -126,6 +128,8 @@ class LockstepServer:
         self._listener: Optional[socket.socket] = None
         self._links: dict[str, _Link] = {}
         self._shutdown_sent = False
+        self.expendable: set[str] = set()
+        self.dropped: dict[str, str] = {}   # name -> why, of the expendable participants lost
 
     # setup
     def start(self) -> None:
@@ -295,8 +299,12 @@ class LockstepServer:
         if stray:
             raise LockstepError(f"byte counts given for {sorted(stray)}, not due at sim t={_seconds(t_ns)}")
         for name in names:
-            self._send_tick(self._links[name], t_ns, in_counts.get(name, {}))
-        return names
+            link = self._links[name]
+            try:
+                self._send_tick(link, t_ns, in_counts.get(name, {}))
+            except ParticipantLost as exc:
+                self._drop(link, exc)
+        return [n for n in names if n in self._links]
 
     def awaiting(self) -> list[str]:
         """Names of the participants ticked whose DONE has not been collected, sorted."""
@@ -305,9 +313,10 @@ class LockstepServer:
     def collect(self, names: Optional[Iterable[str]] = None) -> dict[str, dict[str, int]]:
         """Wait for the DONEs of ``names`` (default: every participant ticked and not yet
         collected) and return {name: {device: bytes written}}; ParticipantLost if one
-        stops answering within the timeout, counted from its TICK."""
+        stops answering within the timeout, counted from its TICK (an expendable one is
+        dropped instead: absent from the result, as one dropped earlier)."""
         names = self.awaiting() if names is None else sorted(names)
-        links = [self._links[n] for n in names]
+        links = [self._links[n] for n in names if n in self._links]
         for link in links:
             if link.awaiting is None:
                 raise LockstepError(f"participant {link.participant.name!r} has no TICK to answer")
@@ -317,18 +326,36 @@ class LockstepServer:
             timeout = min(link.deadline for link in waiting.values()) - time.monotonic()
             readable = select.select(list(waiting), [], [], max(timeout, 0.0))[0] if timeout > 0 else []
             if not readable:
-                for link in waiting.values():
+                for sock, link in list(waiting.items()):
                     if time.monotonic() >= link.deadline:
-                        self._lose(link, "stopped answering",
-                                   f"no DONE for seq {link.awaiting[0]} within {self.timeout_s} s")
+                        del waiting[sock]
+                        try:
+                            self._lose(link, "stopped answering",
+                                       f"no DONE for seq {link.awaiting[0]} within {self.timeout_s} s")
+                        except ParticipantLost as exc:
+                            self._drop(link, exc)
                 continue
             for sock in readable:
                 link = waiting[sock]
-                counts = self._receive_done(link)
+                try:
+                    counts = self._receive_done(link)
+                except ParticipantLost as exc:
+                    del waiting[sock]
+                    self._drop(link, exc)
+                    continue
                 if counts is not None:
                     written[link.participant.name] = counts
                     del waiting[sock]
         return {name: written[name] for name in sorted(written)}
+
+    def _drop(self, link: _Link, exc: ParticipantLost) -> None:
+        """An expendable participant lost: forget it (time goes on without it); else re-raise."""
+        name = link.participant.name
+        if name not in self.expendable:
+            raise exc
+        self._links.pop(name, None)
+        self.dropped[name] = str(exc)
+        log.warning("%s (expected by a fault: time goes on without it)", exc)
 
     def _send_tick(self, link: _Link, t_ns: int, counts: Mapping[str, int]) -> None:
         p = link.participant

@@ -1,0 +1,150 @@
+"""The fault options (params/faults.py) and the radio's loss model they drive (sitl/link_models.py).
+
+A bad --fault or --radio-loss is refused before anything starts, with one line saying why; the radio
+loses packets at the asked rate (binomial tolerance), seeded (the same seed, the same bytes), and its
+channel can be blacked out and restored in a run (the world's radio faults).
+"""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import params
+from params.faults import FAULTS, FaultError, check_faults, check_radio_loss, parse_fault, write_radio_loss_links
+from sitl.link_models import XBeeRadio
+
+from .conftest import ROOT
+
+
+# ----------------------------------------------------------------------------- parsing and validation
+def test_a_fault_parses_with_its_defaults_and_prints_back():
+    f = parse_fault("rotor-loss@6.5,rotor=2", duration=13.3)
+    assert (f.name, f.t, f.get("rotor"), f.get("fraction"), f.end) == ("rotor-loss", 6.5, 2, 0.0, math.inf)
+    assert parse_fault(f.text()) == f
+    b = parse_fault("radio-blackout@6,for=2")
+    assert b.end == 8.0 and b.kind.process is None
+    assert parse_fault("firmware-hang@0").kind.signal == "SIGSTOP"
+    assert set(FAULTS) >= {"firmware-kill", "firmware-hang", "ground-kill", "radio-blackout", "radio-corrupt",
+                           "mocap-dropout", "mocap-freeze", "ahrs-dropout", "ahrs-nan", "rotor-loss", "servo-stuck",
+                           "thrust-sag"}
+
+
+@pytest.mark.parametrize("text, says", [
+    ("rotor-los@6", "unknown fault 'rotor-los'"),
+    ("rotor-loss", "no time"),
+    ("rotor-loss@", "T: '' is not a number"),
+    ("rotor-loss@soon", "T: 'soon' is not a number"),
+    ("rotor-loss@nan", "not a finite number"),
+    ("rotor-loss@inf", "not a finite number"),
+    ("rotor-loss@-1", "T = -1 s must be >= 0 and before the run's end (13.3 s)"),
+    ("rotor-loss@13.3", "before the run's end"),
+    ("rotor-loss@6,rotor=0", "rotor = 0 must be an integer in [1, 64]"),
+    ("rotor-loss@6,rotor=1.5", "must be an integer"),
+    ("rotor-loss@6,fraction=1.5", "fraction = 1.5 must be a number in [0, 1]"),
+    ("rotor-loss@6,fraction=nan", "not a finite number"),
+    ("rotor-loss@6,speed=1", "rotor-loss takes no option 'speed=1' (its options: rotor=, fraction=, for=)"),
+    ("firmware-kill@6,for=1", "firmware-kill takes no option 'for=1' (its options: none)"),
+    ("radio-blackout@6,for", "takes no option 'for'"),
+])
+def test_a_bad_fault_is_refused_saying_why(text, says):
+    with pytest.raises(FaultError, match=None) as exc:
+        parse_fault(text, duration=13.3)
+    assert says in str(exc.value) and text in str(exc.value)
+
+
+def test_faults_the_vehicle_or_the_world_cannot_take_are_refused():
+    assert len(check_faults(["rotor-loss@1,rotor=4", "servo-stuck@2,servo=2"], 10, rotors=4, servos=2)) == 2
+    with pytest.raises(FaultError, match="the vehicle has 4 rotors"):
+        check_faults(["rotor-loss@1,rotor=5"], 10, rotors=4)
+    with pytest.raises(FaultError, match="at most one fault that stops a program"):
+        check_faults(["firmware-kill@1", "ground-kill@2"], 10)   # the world keeps time with one left
+
+
+@pytest.mark.parametrize("p, ok", [(0.0, True), (0.3, True), (1.0, True), (-0.1, False), (1.5, False),
+                                   (math.nan, False), ("lots", False)])
+def test_the_radio_loss_is_a_probability(p, ok):
+    if ok:
+        assert check_radio_loss(p) == p
+    else:
+        with pytest.raises(FaultError, match="--radio-loss"):
+            check_radio_loss(p)
+
+
+def test_the_radio_loss_links_file_is_the_base_with_that_loss(tmp_path):
+    path = write_radio_loss_links("default", 0.3, tmp_path / "links.yaml")
+    base, lossy = params.load_links("default"), params.load_links(path)
+    assert lossy.radio.p_loss == 0.3 and base.radio.p_loss != 0.3
+    assert lossy.radio.ber == base.radio.ber and lossy.radio.air_rate == base.radio.air_rate
+    assert XBeeRadio.from_params(lossy.radio, np.random.default_rng(0)).channel == (0.3, base.radio.ber)
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--fault", "warp-drive@3"], "unknown fault 'warp-drive'"),
+    (["--fault", "firmware-kill@99"], "before the run's end"),
+    (["--radio-loss", "2"], "the packet loss must be in [0, 1]"),
+])
+def test_arcflight_sitl_refuses_a_bad_fault_before_anything_starts(tmp_path, argv, says):
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "ground", "sitl", "--scenario", "hover", "--out", str(out), *argv],
+                       cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, r.stderr
+    assert says in r.stderr and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists()                      # nothing started, nothing written
+
+
+# ----------------------------------------------------------------------------- the radio's loss model
+def _stream(radio: XBeeRadio, seconds: float, rate_hz: float = 120.0, size: int = 40) -> bytes:
+    """A setpoint-like stream: ``size`` bytes at ``rate_hz`` (one packet each, the UART idle between)."""
+    out = bytearray()
+    step = round(1e9 / rate_hz)
+    for k in range(round(seconds * rate_hz)):
+        radio.write(k * step, bytes([k & 0xFF]) * size)
+        out += radio.deliver(k * step + step - 1)
+    return bytes(out + radio.deliver(round((seconds + 1.0) * 1e9)))     # the last packet's tail too
+
+
+@pytest.mark.parametrize("p_loss", [0.1, 0.3, 0.6])
+def test_the_radio_loses_packets_at_the_asked_rate(p_loss):
+    radio = XBeeRadio(np.random.default_rng(7), p_loss=p_loss)
+    got = _stream(radio, 30.0)
+    n, lost = radio.stats.packets, radio.stats.packets_lost
+    assert n == 3600                                   # one packet per write
+    sigma = math.sqrt(p_loss * (1 - p_loss) / n)
+    assert abs(lost / n - p_loss) < 4 * sigma, (lost / n, p_loss, sigma)
+    assert len(got) == 40 * (n - lost)                # lost whole, never cut
+
+
+def test_the_radio_loss_is_seeded():
+    a = _stream(XBeeRadio(np.random.default_rng(3), p_loss=0.3, ber=1e-4), 5.0)
+    b = _stream(XBeeRadio(np.random.default_rng(3), p_loss=0.3, ber=1e-4), 5.0)
+    c = _stream(XBeeRadio(np.random.default_rng(4), p_loss=0.3, ber=1e-4), 5.0)
+    assert a == b and a != c
+
+
+def test_bit_errors_at_the_asked_rate():
+    ber = 1e-3
+    radio = XBeeRadio(np.random.default_rng(11), ber=ber)
+    _stream(radio, 30.0)
+    bits = 8 * radio.stats.bytes_in
+    assert abs(radio.stats.bit_errors - ber * bits) < 4 * math.sqrt(ber * bits)
+
+
+def test_a_blackout_drops_every_packet_until_the_channel_is_restored():
+    radio = XBeeRadio(np.random.default_rng(1), p_loss=0.0, ber=0.0)
+    step = round(1e9 / 120)
+    got = []
+    for k in range(360):                       # 3 s; blacked out for the second one
+        if k == 120:
+            radio.set_channel(1.0, 0.0)
+        elif k == 240:
+            radio.set_channel(0.0, 0.0)
+        radio.write(k * step, bytes([k % 256]) * 40)
+        got.append(radio.deliver(k * step + step - 1))
+    assert all(got[k] for k in range(0, 119)) and all(got[k] for k in range(241, 360))
+    assert not any(got[k] for k in range(121, 240)) and radio.stats.packets_lost in (119, 120, 121)
+    with pytest.raises(ValueError):
+        radio.set_channel(1.5, 0.0)
