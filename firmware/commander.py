@@ -6,6 +6,7 @@ Modes::
     ARMED --uplink silent > FS_UPLINK_TO--> FAILSAFE (level, controlled descent, disarm on the ground)
     FAILSAFE --link back and FS_RESUME--> ARMED
     any --kill, |roll|/|pitch| > FS_ATT_MAX, |e_eta| > FS_ERR_MAX for FS_ERR_TIME--> TERMINATED (motors off)
+    ARMED/FAILSAFE --no AHRS sample for ARM_AHRS_TO--> TERMINATED (no attitude: nothing can be flown)
     ARMED/FAILSAFE --disarm--> DISARMED;  TERMINATED --disarm--> DISARMED (clears the latch)
 
 Kill always wins: it is checked first and nothing but a disarm leaves TERMINATED.
@@ -110,6 +111,9 @@ class Commander:
         self._last = x
         lim = self.limits
         if self.mode in (Mode.ARMED, Mode.FAILSAFE):
+            if x.ahrs_age > lim.ahrs_timeout:   # latched: the motors must not restart when it comes back
+                self.terminate(f"AHRS silent for {x.ahrs_age:.2f} s")
+                return self.mode
             if max(abs(x.roll), abs(x.pitch)) > lim.attitude_max:
                 self.terminate(f"attitude beyond {math.degrees(lim.attitude_max):.0f} deg "
                                f"(roll {math.degrees(x.roll):.0f}, pitch {math.degrees(x.pitch):.0f})")

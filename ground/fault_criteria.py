@@ -14,7 +14,10 @@ was injected, the links' counters, the scene contacts), measures from the fault'
 * ``landed_at_end`` -- the vehicle stands still on the ground when the run ends; ``motors_off_at_end``;
 * ``reported_s`` -- T to the first report (a logged message) that names the failure;
 * counters -- what the programs refused or missed since T (telemetry and ground_timing deltas);
-* ``programs_ok`` -- every program the fault did not stop ended with exit 0 (no loop crashed).
+* ``programs_ok`` -- every program the fault did not stop ended with exit 0 (no loop crashed);
+* the logger killed: ``log_readable`` (pyulog reads it) and ``log_gap_s``, the fault's time minus the
+  log's last truth sample (the logger writes a sample HOLD_S behind the newest, and flushes every 1 s
+  of log time).
 """
 from __future__ import annotations
 
@@ -25,10 +28,12 @@ from pathlib import Path
 import numpy as np
 from pyulog import ULog
 
+from firmware.commander import Limits
 from firmware.hal.maestro_settings import SERIAL_TIMEOUT_S
 from params import hover_thrust, load_vehicle, standing_height
 from params.faults import Fault
 
+from .logger import HOLD_S
 from .summary import LANDING_SPEED_MAX
 from .vehicle_link import VEHICLE_LOST_S
 
@@ -99,6 +104,20 @@ def measure(out: Path, fault_t: float, vehicle: str, landing_from: float | None 
     return m
 
 
+def measure_logger_kill(out: Path, fault_t: float, vehicle: str, sitl: dict) -> dict:
+    """The logger killed at ``fault_t``: is its ULog readable, up to when; did the flight end on the ground
+    (the world's own final state, sitl.json)."""
+    m: dict = {"t_fault_s": fault_t}
+    try:
+        truth = ULog(str(out / "log.ulg")).get_dataset("vehicle_truth").data
+        m["log_readable"], m["log_gap_s"] = True, float(fault_t - truth["timestamp"][-1] * 1e-6)
+    except Exception as exc:            # whatever pyulog raises on a broken file is the finding
+        m["log_readable"], m["log_error"] = False, f"{type(exc).__name__}: {exc}"
+    z = (sitl.get("final_position_m") or [math.nan] * 3)[2]
+    m["landed_at_end"] = bool(z <= standing_height(load_vehicle(vehicle)) + 0.05)
+    return m
+
+
 def reported_s(m: dict, words: tuple[str, ...]) -> float | None:
     """T to the first message after T containing one of ``words``."""
     hits = [t for t, text in m.get("messages", []) if t >= m["t_fault_s"] and any(w in text for w in words)]
@@ -108,7 +127,11 @@ def reported_s(m: dict, words: tuple[str, ...]) -> float | None:
 def _watchdog_limit(vehicle: str) -> float:
     """Motors off after the firmware stops: the Maestro's serial timeout, a frame, the truth's period and
     three motor time constants (tests/test_watchdog_stack.py's bound)."""
-    return SERIAL_TIMEOUT_S + FRAME_S + 3 * load_vehicle(vehicle).rotors.time_constant + TRUTH_S + 0.02
+    return SERIAL_TIMEOUT_S + FRAME_S + 3 * _tau(vehicle) + TRUTH_S + 0.02
+
+
+def _tau(vehicle: str) -> float:
+    return load_vehicle(vehicle).rotors.time_constant
 
 
 def _le(name, limit):
@@ -152,20 +175,23 @@ def _no_contacts(m, ctx):
 _WATCHDOG = _motors_off(lambda ctx: _watchdog_limit(ctx["vehicle"]))
 _FAILSAFE_LANDING = [_le("max_tilt_deg", LEVEL_DEG), _le("touchdown_speed_m_s", LANDING_SPEED_MAX),
                      _le("excursion_m", DRIFT_M), _true("motors_off_at_end")]
+#: no attitude: motors off within ARM_AHRS_TO (then the motor lag), said, and never restarted
+_AHRS_LOST = [_motors_off(lambda ctx: Limits().ahrs_timeout + FRAME_S + 3 * _tau(ctx["vehicle"]) + TRUTH_S + 0.02),
+              _reported(("KILL",), 0.5), _true("motors_off_at_end"), _le("climb_m", 0.05)]
 _HELD = [_le("max_tilt_deg", LEVEL_DEG), _le("excursion_m", DRIFT_M), _true("landed_at_end")]
 #: each fault's criteria beyond the common ones (no unplanned contact, no program crashed)
 CRITERIA = {
     "firmware-kill": [_WATCHDOG, _reported(("vehicle lost",), VEHICLE_LOST_S + 1.0), _true("landed_at_end")],
     "firmware-hang": [_WATCHDOG, _reported(("vehicle lost",), VEHICLE_LOST_S + 1.0), _true("landed_at_end")],
     "ground-kill": _FAILSAFE_LANDING,
-    "radio-blackout": _FAILSAFE_LANDING,
+    # written once HOLD_S behind the newest sample, flushed every 1 s of log time
+    "logger-kill": [_true("log_readable"), _le("log_gap_s", HOLD_S + 1.0 + TRUTH_S), _true("landed_at_end")],
+    "radio-blackout": _FAILSAFE_LANDING + [_reported(("uplink lost", "failsafe"), 8.0)],
     "radio-corrupt": _HELD + [_ge("radio_parse_errors", 1)],
-    "mocap-dropout": _FAILSAFE_LANDING + [_ge("missing_mocap", 1)],
-    "mocap-freeze": _FAILSAFE_LANDING + [_ge("rejected_mocap", 1)],
-    "ahrs-dropout": [_motors_off(lambda ctx: ctx["fault"].get("for") + 0.1 + 3 * 0.02 + TRUTH_S + 0.02),
-                     _le("climb_m", 0.3), _le("excursion_m", 1.0)],
-    "ahrs-nan": [_motors_off(lambda ctx: ctx["fault"].get("for") + 0.1 + 3 * 0.02 + TRUTH_S + 0.02),
-                 _le("climb_m", 0.3), _le("excursion_m", 1.0)],
+    "mocap-dropout": _FAILSAFE_LANDING + [_ge("missing_mocap", 1), _reported(("mocap lost",), 0.5)],
+    "mocap-freeze": _FAILSAFE_LANDING + [_ge("rejected_mocap", 1), _reported(("mocap lost",), 0.5)],
+    "ahrs-dropout": _AHRS_LOST,
+    "ahrs-nan": _AHRS_LOST,
     "rotor-loss": [_motors_off(lambda ctx: 1.0), _le("climb_m", 0.3), _le("excursion_m", 2.0),
                    _reported(("KILL",), 1.0)],
     "servo-stuck": _HELD,
@@ -180,7 +206,10 @@ def judge(out: Path, fault: Fault, vehicle: str, exit_codes: dict, landing_from:
     injected = [e for e in (sitl.get("faults") or {}).get("injected", []) if e.get("fault") == fault.text()
                 and e.get("did") != "ended"]
     t = injected[0]["t"] if injected else fault.t
-    m = measure(out, t, vehicle, landing_from) if (out / "log.ulg").exists() else {"error": "no log"}
+    if fault.name == "logger-kill":
+        m = measure_logger_kill(out, t, vehicle, sitl)
+    else:
+        m = measure(out, t, vehicle, landing_from) if (out / "log.ulg").exists() else {"error": "no log"}
     ctx = {"vehicle": vehicle, "fault": fault, "exit_codes": exit_codes, "stopped": fault.kind.process,
            "unplanned_contacts": ((sitl.get("contacts") or {}).get("unplanned_events", 0))}
     checks = []

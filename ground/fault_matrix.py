@@ -36,6 +36,7 @@ MATRIX = (
     Row("firmware-kill", "hover", ("firmware-kill@6",)),
     Row("firmware-hang", "hover", ("firmware-hang@6",)),
     Row("ground-kill", "hover", ("ground-kill@6",)),
+    Row("logger-kill", "hover", ("logger-kill@6",)),
     Row("radio-blackout", "hover", ("radio-blackout@6,for=2",)),
     Row("radio-corrupt", "hover", ("radio-corrupt@6,for=2,ber=0.0001",)),
     Row("mocap-dropout", "hover", ("mocap-dropout@6,for=1",)),
@@ -74,7 +75,7 @@ def judge_radio_loss(row: Row, summary: dict) -> dict:
     if row.rms_limit is not None:
         checks.append({"criterion": "position_rms_m", "measured": rms, "limit": f"<= {row.rms_limit:g}",
                        "pass": rms is not None and rms <= row.rms_limit})
-    contacts = summary.get("unplanned_contacts")
+    contacts = summary.get("contacts")          # unplanned (ground/summary.py: only a landing is planned)
     checks.append({"criterion": "unplanned_contacts", "measured": contacts, "limit": "== 0", "pass": contacts == 0})
     return {"fault": f"--radio-loss {row.radio_loss:g}", "checks": checks, "pass": all(c["pass"] for c in checks),
             "measured": {"uplink_packets_lost_fraction": lost, "position_rms_m": rms,
@@ -90,7 +91,8 @@ def run_row(row: Row, seed: int, out: Path) -> dict:
 
 
 HEADLINE = ("motors_off_s", "max_tilt_deg", "touchdown_speed_m_s", "excursion_m", "altitude_loss_m",
-            "radio_parse_errors", "missing_mocap", "rejected_mocap", "uplink_packets_lost_fraction", "position_rms_m")
+            "radio_parse_errors", "missing_mocap", "rejected_mocap", "uplink_packets_lost_fraction", "position_rms_m",
+            "log_gap_s")
 
 
 def _cell(v) -> str:

@@ -45,6 +45,8 @@ FAULTS: dict[str, FaultKind] = {
     "firmware-hang": FaultKind("SIGSTOP of the firmware (a hung loop)", process="firmware", signal="SIGSTOP"),
     "ground-kill": FaultKind("SIGKILL of the ground program (its position loop and the GCS endpoint)",
                              process="ground", signal="SIGKILL"),
+    "logger-kill": FaultKind("SIGKILL of the logger (the ULog must stay readable to its last flush)",
+                             process="logger", signal="SIGKILL"),
     "radio-blackout": FaultKind("no radio packet crosses, either direction", {"for": (2.0, 0.0, 600.0)}),
     "radio-corrupt": FaultKind("bit errors on the radio at rate ber, either direction",
                                {"for": (2.0, 0.0, 600.0), "ber": (1e-3, 0.0, 0.5)}),
