@@ -11,11 +11,7 @@ new stream; only RADIO_STATUS unsigned):
   message is dropped and counted in ``rejected``);
 * :meth:`EndpointSigning.sign` on each packed frame before it is sent: the frame signed.
 
-Wiring it into ground/gcs/endpoint.py (``_Link``; the lead's, after the restructure)::
-
-    self.signing = link_signing(cfg.host, key)            # None: unsigned, as today
-    # receive: for msg in parse_buffer(data): if self.signing and self.signing.accept(msg): continue
-    # send:    buf = msg.pack(self.mav); buf = self.signing.sign(buf) if self.signing else buf
+ground/gcs/endpoint.py gives each link the :func:`link_signing` of its host (``GcsEndpoint(signing_key=...)``).
 
 MAVProxy and QGroundControl make their key from a passphrase (SHA-256 of it: MAVProxy's
 ``signing setup PASSPHRASE``, ``~/.mavproxy/signing.keys``): :func:`key_from_passphrase`.

@@ -224,5 +224,17 @@ def judge(out: Path, fault: Fault, vehicle: str, exit_codes: dict, landing_from:
             "pass": all(c["pass"] for c in checks)}
 
 
+def judge_run(summary: dict, out: Path, exp, faults: tuple[Fault, ...], vehicle: str, exit_codes: dict) -> None:
+    """Into ``summary``: ``faults`` (each fault's judgement) and ``failure``: the criteria that failed, or None
+    when all passed (the run's own scoring failure, if any, kept as ``scoring_failure``: a fault may end
+    the flight before its scored window)."""
+    verdicts = [judge(out, f, vehicle, exit_codes, exp.landing_from) for f in faults]
+    summary["faults"] = verdicts
+    failed = [f"{v['fault']}: {c['criterion']} = {c['measured']} (limit {c['limit']})"
+              for v in verdicts for c in v["checks"] if not c["pass"]]
+    summary["scoring_failure"] = summary.get("failure")
+    summary["failure"] = ("fault criteria failed: " + "; ".join(failed)) if failed else None
+
+
 def _round(v):
     return round(v, 4) if isinstance(v, float) and math.isfinite(v) else v

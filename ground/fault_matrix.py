@@ -16,9 +16,6 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from params.faults import Fault
-
-from .fault_criteria import judge
 
 RMS_LIMIT_M = 0.05      # issue 9: with 30 % radio loss the circle stays within 5 cm RMS
 
@@ -50,18 +47,6 @@ MATRIX = (
     Row("radio-loss-30", "circle", radio_loss=0.30, rms_limit=RMS_LIMIT_M),
     Row("radio-loss-60", "circle", radio_loss=0.60),
 )
-
-
-def judge_run(summary: dict, out: Path, exp, faults: tuple[Fault, ...], vehicle: str, exit_codes: dict) -> None:
-    """Into ``summary``: ``faults`` (each fault's judgement) and ``failure``: the criteria that failed, or None
-    when all passed (the run's own scoring failure, if any, kept as ``scoring_failure``: a fault may end
-    the flight before its scored window)."""
-    verdicts = [judge(out, f, vehicle, exit_codes, exp.landing_from) for f in faults]
-    summary["faults"] = verdicts
-    failed = [f"{v['fault']}: {c['criterion']} = {c['measured']} (limit {c['limit']})"
-              for v in verdicts for c in v["checks"] if not c["pass"]]
-    summary["scoring_failure"] = summary.get("failure")
-    summary["failure"] = ("fault criteria failed: " + "; ".join(failed)) if failed else None
 
 
 def judge_radio_loss(row: Row, summary: dict) -> dict:

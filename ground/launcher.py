@@ -275,7 +275,7 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
     except SummaryError as exc:           # no log, no sitl.json: a failed run, said so (not a traceback)
         summary = failed_summary(exp, seed, wall_s, str(exc))
     if faults:
-        from .fault_matrix import judge_run
+        from .fault_criteria import judge_run
         judge_run(summary, out, exp, faults, vehicle, exit_codes)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True))
     if summary["scored_samples"]:

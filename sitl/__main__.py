@@ -112,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         faults = check_faults(args.fault, args.duration)
         # pybullet prints its banner on import: only once the files are good, so that a bad
         # file's message stays one line
+        from .fault_injection import FaultInjector
         from .world import World, WorldConfig
         x0, y0 = args.start
         cfg = WorldConfig(vehicle=vehicle, sensors=sensors, links=links, scene=scene, seed=args.seed,
@@ -120,10 +121,10 @@ def main(argv: list[str] | None = None) -> int:
                           dev_dir=args.run / "dev", start_position=(x0, y0, 0.0),
                           with_manipulator=args.manipulator, planned_contacts=tuple(args.planned), wind_mean=args.wind,
                           wind_gust_std=args.gust, maestro=maestro,
-                          rig=load_rig(args.rig) if args.rig else None, rotor_faults=tuple(args.rotor_fault),
-                          faults=faults, pids_file=args.run / "pids.json")
+                          rig=load_rig(args.rig) if args.rig else None, rotor_faults=tuple(args.rotor_fault))
         args.run.mkdir(parents=True, exist_ok=True)
         world = World(cfg)
+        injector = FaultInjector(world, faults, args.run / "pids.json")
     except (ParamError, FaultError, ValueError, OSError, bus.BusError) as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
         return 2
@@ -168,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
                    "tunnel_min_clearance_m": world.tunnel_min_clearance,
                    "board_force": world.board_force,
                    "work": world.work.summary() if world.work is not None else None,
-                   "faults": {**world.faults.summary(),
+                   "faults": {**injector.summary(),
                               "participants_dropped": world.server.dropped if world.server else {}}}
         if world.rig is not None:
             summary["rig"] = world.rig.summary()

@@ -17,6 +17,10 @@ by the world's step once ``t_ns >= next_event_ns``):
 * actuator faults scale a rotor's thrust, hold an arm servo at its angle of T, or ramp every rotor's
   thrust down (battery sag), re-commanding the plant at once.
 
+The events ride on the world's sensing schedule: the wrapped AHRS's ``next_event_ns`` is also the next
+fault event's, and its ``emit`` applies the events due first (the world senses first in a step).  A
+world without faults is not touched at all (``python -m sitl`` installs the injector, sitl/__main__.py).
+
 Which state is in force follows from the faults active at ``t`` (start <= t < end), recomputed at
 each event, so overlapping faults combine.  :attr:`record` says what was done when (sitl.json).
 """
@@ -51,9 +55,15 @@ class _Wrapped:
 
 
 class FaultyAhrs(_Wrapped):
+    @property
+    def next_event_ns(self) -> int:
+        return min(self._device.next_event_ns, self._faults.next_event_ns)
+
     def emit(self, t_ns: int) -> bytes:
-        data = self._device.emit(t_ns)
         f = self._faults
+        if t_ns >= f.next_event_ns:
+            f.apply(t_ns)
+        data = self._device.emit(t_ns)
         if not data or not (f.ahrs_dropout or f.ahrs_nan):
             return data
         if f.ahrs_nan:      # the Pixhawk's estimator diverged: its ATTITUDE frames carry NaN
@@ -96,8 +106,9 @@ class FaultyBoard(_Wrapped):
 
 
 class FaultInjector:
-    """See the module docstring.  ``faults``: parsed (params.faults.check_faults); ``pids_file``:
-    the run's ``pids.json`` (process faults)."""
+    """See the module docstring: installed into ``world`` (a sitl.world.World, before it runs) by
+    construction.  ``faults``: parsed (params.faults.check_faults); ``pids_file``: the run's
+    ``pids.json`` (process faults)."""
 
     def __init__(self, world, faults: tuple[Fault, ...], pids_file: Path | None = None):
         self.world, self.faults, self.pids_file = world, tuple(faults), pids_file

@@ -57,7 +57,6 @@ from .aero import Wind
 from .contacts import ContactMonitor
 from .devices.maestro_settings import MaestroSettings
 from .families import make_board, make_plant
-from .fault_injection import FaultInjector
 from .links import DeviceLink, Link, open_device, open_radio
 from .handoff import Handoff
 from .latency import LatencyProbe
@@ -100,8 +99,6 @@ class WorldConfig:
     maestro: MaestroSettings | None = None   # the servo controller's settings (None: no serial timeout)
     rig: Tree | None = None                  # a rig file: the vehicle flies on the arm (sitl/rig/stage.py)
     rotor_faults: tuple = ()                 # on a rig: (rotor, speed fraction, from t) triples
-    faults: tuple = ()                       # params.faults.Fault to inject (sitl/fault_injection.py)
-    pids_file: Path | None = None            # the run's pids.json: the programs a process fault signals
 
 
 @dataclass
@@ -213,7 +210,6 @@ class World:
         self._act_byte_ns = round(10e9 / cfg.links.actuators.baud)
         self._score_every = max(1, round(cfg.physics_hz / 120.0))
         self.mass_initial = self.plant.describe()["mass_kg"]
-        self.faults = FaultInjector(self, cfg.faults, cfg.pids_file)   # wraps ahrs, mocap and board if any
 
     # ------------------------------------------------------------------ wiring facts
     @property
@@ -319,8 +315,6 @@ class World:
         """One physics step (see the module docstring)."""
         plant = self.plant
         t_ns = plant.t_ns
-        if t_ns >= self.faults.next_event_ns:
-            self.faults.apply(t_ns)
         if t_ns >= self._sense_due:
             self._sense(t_ns)
         if self.rig is not None:

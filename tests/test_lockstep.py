@@ -322,6 +322,24 @@ def test_an_exiting_participant_is_reported_at_once(server, spawn):
     assert time.monotonic() - start < 2.0  # the 5 s timeout is not what caught it
 
 
+@pytest.mark.parametrize("how", ["exit_at", "hang_at"])
+def test_an_expendable_participant_is_dropped_and_time_goes_on_with_the_others(spawn, how):
+    """A fault injection's kill or hang (sitl/fault_injection.py): the lost participant is forgotten, the
+    others keep their exact schedule."""
+    with sl.LockstepServer(0, timeout_s=0.5) as srv:
+        srv.expendable = {"firmware"}
+        spawn(srv.address, "firmware", 300, ["ahrs"], ["esc"], **{how: 10})
+        spawn(srv.address, "ground", 120, ["radio"], ["radio"])
+        srv.wait_for_participants(["firmware", "ground"])
+        answered, t = [], 0
+        while t < ONE_S:
+            answered += [(t, name) for name in srv.tick_all(t)]
+            t = srv.next_due_ns()
+    assert sorted(srv.dropped) == ["firmware"] and "at sim t=0.0333 s" in srv.dropped["firmware"]
+    assert [t for t, n in answered if n == "ground"] == [sl.tick_time_ns(k, 120) for k in range(120)]  # on time
+    assert [t for t, n in answered if n == "firmware"] == [sl.tick_time_ns(k, 300) for k in range(10)]
+
+
 def test_a_version_mismatch_is_refused_with_both_versions(server):
     with socket.create_connection(server.address, timeout=5) as raw:
         raw.sendall(wire.encode_hello("firmware", 300, [], [], version=wire.PROTOCOL_VERSION + 1))
