@@ -124,7 +124,11 @@ def main(argv: list[str] | None = None) -> int:
                           rig=load_rig(args.rig) if args.rig else None, rotor_faults=tuple(args.rotor_fault))
         args.run.mkdir(parents=True, exist_ok=True)
         world = World(cfg)
-        injector = FaultInjector(world, faults, args.run / "pids.json")
+        try:
+            injector = FaultInjector(world, faults, args.run / "pids.json")
+        except FaultError:              # a rotor or servo this vehicle does not have
+            world.close("refused")
+            raise
     except (ParamError, FaultError, ValueError, OSError, bus.BusError) as exc:
         print(f"sitl: error: {exc}", file=sys.stderr)
         return 2

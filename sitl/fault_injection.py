@@ -32,7 +32,7 @@ import os
 import signal
 from pathlib import Path
 
-from params.faults import Fault
+from params.faults import Fault, check_faults
 
 from .sensors.mavlink2 import Mavlink2Packer
 from .sensors.timing import NEVER, to_ns
@@ -111,7 +111,9 @@ class FaultInjector:
     ``pids.json`` (process faults)."""
 
     def __init__(self, world, faults: tuple[Fault, ...], pids_file: Path | None = None):
-        self.world, self.faults, self.pids_file = world, tuple(faults), pids_file
+        n_rotor, n_servo = len(world.board.thrusts), len(world.board.arm_angles)
+        self.world, self.pids_file = world, pids_file
+        self.faults = check_faults(faults, rotors=n_rotor, servos=n_servo)   # FaultError: not on this vehicle
         self.expendable = {f.kind.process for f in self.faults if f.kind.process}
         times = {to_ns(f.t) for f in self.faults} | {_end_ns(f) for f in self.faults} - {NEVER}
         self._events = sorted(times)
@@ -123,7 +125,7 @@ class FaultInjector:
         self.ahrs_dropout = self.ahrs_nan = self.mocap_dropout = self.mocap_freeze = False
         self.ahrs_bytes_dropped = self.ahrs_nan_frames = self.mocap_samples_dropped = self.mocap_samples_frozen = 0
         self.last_pose = self.frozen_pose = None
-        self.thrust_scale = [1.0] * len(world.board.thrusts)
+        self.thrust_scale = [1.0] * n_rotor
         self.stuck_servos: dict[int, float] = {}
         self._ramps: list[tuple[Fault, int]] = []
         if self.faults:

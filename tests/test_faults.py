@@ -17,6 +17,8 @@ import params
 from params.faults import FAULTS, FaultError, check_faults, check_radio_loss, parse_fault, write_radio_loss_links
 from sitl.link_models import XBeeRadio
 
+from tests.netutil import free_tcp_port
+
 from .conftest import ROOT
 
 
@@ -148,3 +150,11 @@ def test_a_blackout_drops_every_packet_until_the_channel_is_restored():
     assert not any(got[k] for k in range(121, 240)) and radio.stats.packets_lost in (119, 120, 121)
     with pytest.raises(ValueError):
         radio.set_channel(1.5, 0.0)
+
+
+def test_the_world_refuses_a_rotor_the_vehicle_does_not_have(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "sitl", "--run", str(tmp_path), "--duration", "2",
+                        "--bus", f"tcp/127.0.0.1:{free_tcp_port()}", "--fault", "rotor-loss@1,rotor=5"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "the vehicle has 4 rotors" in r.stderr, r.stderr
+    assert not (tmp_path / "sitl-devices.json").exists()
