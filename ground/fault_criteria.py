@@ -188,6 +188,7 @@ CRITERIA = {
     "logger-kill": [_true("log_readable"), _le("log_gap_s", HOLD_S + 1.0 + TRUTH_S), _true("landed_at_end")],
     "radio-blackout": _FAILSAFE_LANDING + [_reported(("uplink lost", "failsafe"), 8.0)],
     "radio-corrupt": _HELD + [_ge("radio_parse_errors", 1)],
+    "radio-latency": _HELD,
     "mocap-dropout": _FAILSAFE_LANDING + [_ge("missing_mocap", 1), _reported(("mocap lost",), 0.5)],
     "mocap-freeze": _FAILSAFE_LANDING + [_ge("rejected_mocap", 1), _reported(("mocap lost",), 0.5)],
     "ahrs-dropout": _AHRS_LOST,

@@ -16,6 +16,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from .launcher import launch, sigterm_as_interrupt
+
 
 RMS_LIMIT_M = 0.05      # issue 9: with 30 % radio loss the circle stays within 5 cm RMS
 
@@ -36,6 +38,7 @@ MATRIX = (
     Row("logger-kill", "hover", ("logger-kill@6",)),
     Row("radio-blackout", "hover", ("radio-blackout@6,for=2",)),
     Row("radio-corrupt", "hover", ("radio-corrupt@6,for=2,ber=0.0001",)),
+    Row("radio-latency", "hover", ("radio-latency@6,for=2,delay=0.2",)),
     Row("mocap-dropout", "hover", ("mocap-dropout@6,for=1",)),
     Row("mocap-freeze", "hover", ("mocap-freeze@6,for=1",)),
     Row("ahrs-dropout", "hover", ("ahrs-dropout@6,for=0.5",)),
@@ -68,7 +71,6 @@ def judge_radio_loss(row: Row, summary: dict) -> dict:
 
 
 def run_row(row: Row, seed: int, out: Path) -> dict:
-    from .launcher import launch
     summary = launch(row.scenario, seed, out=out / row.name, faults=row.faults, radio_loss=row.radio_loss, quiet=True)
     verdicts = summary.get("faults") or [judge_radio_loss(row, summary)]
     return {"row": row.name, "scenario": row.scenario, "verdicts": verdicts, "wall_s": summary.get("wall_s"),
@@ -111,11 +113,15 @@ def main(argv: list[str] | None = None) -> int:
     rows = [r for r in MATRIX if not args.only or r.name in args.only]
     args.out.mkdir(parents=True, exist_ok=True)
     results = []
-    for row in rows:
-        print(f"== {row.name}: {row.scenario} {' '.join(row.faults)}"
-              f"{f' --radio-loss {row.radio_loss:g}' if row.radio_loss is not None else ''}", flush=True)
-        results.append(run_row(row, args.seed, args.out))
-        print(f"   {'pass' if results[-1]['pass'] else 'FAIL'}", flush=True)
+    try:
+        with sigterm_as_interrupt():          # each run's programs stopped on SIGTERM as on Ctrl-C
+            for row in rows:
+                print(f"== {row.name}: {row.scenario} {' '.join(row.faults)}"
+                      f"{f' --radio-loss {row.radio_loss:g}' if row.radio_loss is not None else ''}", flush=True)
+                results.append(run_row(row, args.seed, args.out))
+                print(f"   {'pass' if results[-1]['pass'] else 'FAIL'}", flush=True)
+    except KeyboardInterrupt:
+        return 130
     (args.out / "results.json").write_text(json.dumps(results, indent=2, default=str))
     md = table(results)
     (args.out / "results.md").write_text(md)

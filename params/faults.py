@@ -50,6 +50,8 @@ FAULTS: dict[str, FaultKind] = {
     "radio-blackout": FaultKind("no radio packet crosses, either direction", {"for": (2.0, 0.0, 600.0)}),
     "radio-corrupt": FaultKind("bit errors on the radio at rate ber, either direction",
                                {"for": (2.0, 0.0, 600.0), "ber": (1e-3, 0.0, 0.5)}),
+    "radio-latency": FaultKind("every radio packet arrives delay s later, either direction",
+                               {"for": (2.0, 0.0, 600.0), "delay": (0.2, 0.0, 5.0)}),
     "mocap-dropout": FaultKind("no motion-capture sample is published", {"for": (1.0, 0.0, 600.0)}),
     "mocap-freeze": FaultKind("the last motion-capture sample is published again and again",
                               {"for": (1.0, 0.0, 600.0)}),

@@ -10,8 +10,8 @@ by the world's step once ``t_ns >= next_event_ns``):
   launcher): SIGKILL, or SIGSTOP for a hang; the lockstep server then drops that participant when
   it is lost (:attr:`expendable`) and time goes on without it, as physics does;
 * radio faults set both directions' channel (sitl/link_models.py ``XBeeRadio.set_channel``):
-  every packet lost (blackout) or bit errors at ``ber`` (corruption), the links file's values back
-  at the end;
+  every packet lost (blackout), bit errors at ``ber`` (corruption) or ``delay`` s more air latency
+  (a latency burst: a congested channel, MAC retries), the links file's values back at the end;
 * sensor faults drop or replace the AHRS bytes (ATTITUDE frames carrying NaN, with a valid CRC: the
   firmware's edge check must refuse them) and the mocap samples (none, or the last one again);
 * actuator faults scale a rotor's thrust, hold an arm servo at its angle of T, or ramp every rotor's
@@ -189,13 +189,15 @@ class FaultInjector:
 
     def _set_radio(self, on: list[Fault]) -> None:
         radio = self.world.radio
-        for model, (p_loss, ber) in zip((radio.a_to_b, radio.b_to_a), self._radio_base):
+        for model, (p_loss, ber, latency) in zip((radio.a_to_b, radio.b_to_a), self._radio_base):
             for f in on:
                 if f.name == "radio-blackout":
                     p_loss = 1.0
                 elif f.name == "radio-corrupt":
                     ber = max(ber, f.get("ber"))
-            model.set_channel(p_loss, ber)
+                elif f.name == "radio-latency":
+                    latency += to_ns(f.get("delay"))
+            model.set_channel(p_loss, ber, latency)
 
     def _set_actuators(self, on: list[Fault], t_ns: int) -> bool:
         """Rotor scales from the faults in force; True when the plant must be commanded again."""

@@ -285,16 +285,19 @@ class XBeeRadio(LinkModel):
                    air_latency_ns=_ns(p.air_latency), p_loss=p.p_loss, ber=p.ber)
 
     @property
-    def channel(self) -> tuple[float, float]:
-        """(p_loss, ber) of the packets that leave from now on."""
-        return self._p_loss, self._ber
+    def channel(self) -> tuple[float, float, int]:
+        """(p_loss, ber, air_latency_ns) of the packets that leave from now on."""
+        return self._p_loss, self._ber, self._air_latency_ns
 
-    def set_channel(self, p_loss: float, ber: float) -> None:
-        """Change the loss and bit-error rate of the packets that leave from now on (a fault's
-        blackout or noise burst, sitl/fault_injection.py); ValueError out of range as in the constructor."""
-        if not (0.0 <= p_loss <= 1.0 and 0.0 <= ber <= 0.5):
-            raise ValueError(f"p_loss {p_loss} must be in [0, 1] and ber {ber} in [0, 0.5]")
+    def set_channel(self, p_loss: float, ber: float, air_latency_ns: int | None = None) -> None:
+        """Change the loss, bit-error rate and air latency of the packets that leave from now on (a
+        fault's blackout, noise or latency burst, sitl/fault_injection.py); ValueError out of range as in
+        the constructor.  A shorter latency never reorders bytes: the far UART serializes in order."""
+        if not (0.0 <= p_loss <= 1.0 and 0.0 <= ber <= 0.5) or (air_latency_ns is not None and air_latency_ns < 0):
+            raise ValueError(f"p_loss {p_loss} must be in [0, 1], ber {ber} in [0, 0.5], latency >= 0")
         self._p_loss, self._ber = float(p_loss), float(ber)
+        if air_latency_ns is not None:
+            self._air_latency_ns = int(air_latency_ns)
 
     def air_time_ns(self, n: int) -> int:
         """Air time of a packet of ``n`` payload bytes (ns, rounded up)."""

@@ -81,7 +81,7 @@ def test_the_radio_loss_links_file_is_the_base_with_that_loss(tmp_path):
     base, lossy = params.load_links("default"), params.load_links(path)
     assert lossy.radio.p_loss == 0.3 and base.radio.p_loss != 0.3
     assert lossy.radio.ber == base.radio.ber and lossy.radio.air_rate == base.radio.air_rate
-    assert XBeeRadio.from_params(lossy.radio, np.random.default_rng(0)).channel == (0.3, base.radio.ber)
+    assert XBeeRadio.from_params(lossy.radio, np.random.default_rng(0)).channel[:2] == (0.3, base.radio.ber)
 
 
 @pytest.mark.parametrize("argv, says", [
@@ -150,6 +150,26 @@ def test_a_blackout_drops_every_packet_until_the_channel_is_restored():
     assert not any(got[k] for k in range(121, 240)) and radio.stats.packets_lost in (119, 120, 121)
     with pytest.raises(ValueError):
         radio.set_channel(1.5, 0.0)
+
+
+def test_a_latency_burst_delays_the_packets_and_never_reorders_them():
+    radio = XBeeRadio(np.random.default_rng(1), p_loss=0.0, ber=0.0)
+    step = round(1e9 / 120)
+    arrivals = []                              # (k, ns) of each packet's first byte
+    for k in range(240):
+        if k == 60:
+            radio.set_channel(0.0, 0.0, radio.channel[2] + 200_000_000)     # +0.2 s for a second
+        elif k == 180:
+            radio.set_channel(0.0, 0.0, radio.channel[2] - 200_000_000)
+        radio.write(k * step, bytes([k]) * 40)
+        for t in range(k * step, (k + 1) * step, 1_000_000):
+            for b in radio.deliver(t):
+                if not arrivals or arrivals[-1][0] != b:
+                    arrivals.append((b, t))
+    order = [k for k, _ in arrivals]
+    assert order == sorted(order) == list(range(len(order)))          # every packet, in order
+    delay = {k: t - k * step for k, t in arrivals}
+    assert all(delay[k] < 30e6 for k in range(0, 59)) and all(200e6 < delay[k] < 230e6 for k in range(61, 179))
 
 
 def test_the_world_refuses_a_rotor_the_vehicle_does_not_have(tmp_path):
