@@ -100,8 +100,7 @@ class FaultyBoard(_Wrapped):
     def arm_angles(self):
         angles = list(self._device.arm_angles)
         for i, a in self._faults.stuck_servos.items():
-            if i < len(angles):
-                angles[i] = a
+            angles[i] = a
         return angles
 
 
@@ -167,14 +166,9 @@ class FaultInjector:
         entry = {"fault": f.text(), "t": now, "did": f.kind.summary}
         if f.kind.process:
             entry.update(self._signal(f.kind.process, f.kind.signal))
-        elif f.name == "servo-stuck":
+        elif f.name == "servo-stuck":            # the servo index was checked against the board's
             i = f.get("servo") - 1
-            angles = list(self.world.board._device.arm_angles)
-            if i < len(angles):
-                self.stuck_servos[i] = angles[i]
-                entry["angle_rad"] = angles[i]
-            else:
-                entry["error"] = f"the board has {len(angles)} arm servos"
+            self.stuck_servos[i] = entry["angle_rad"] = list(self.world.board._device.arm_angles)[i]
         elif f.name == "thrust-sag":
             self._ramps.append((f, to_ns(f.t + f.get("ramp"))))
         self.record.append(entry)
@@ -203,7 +197,7 @@ class FaultInjector:
         """Rotor scales from the faults in force; True when the plant must be commanded again."""
         scale = [1.0] * len(self.thrust_scale)
         for f in on:
-            if f.name == "rotor-loss" and f.get("rotor") <= len(scale):
+            if f.name == "rotor-loss":                 # the rotor index was checked against the board
                 scale[f.get("rotor") - 1] *= f.get("fraction")
         for f, end in self._ramps:
             ramp = f.get("ramp")

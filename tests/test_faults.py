@@ -6,15 +6,20 @@ channel can be blacked out and restored in a run (the world's radio faults).
 """
 from __future__ import annotations
 
+import json
 import math
+import signal
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from pymavlink.dialects.v20 import common as mavlink2
 
 import params
 from params.faults import FAULTS, FaultError, check_faults, check_radio_loss, parse_fault, write_radio_loss_links
+from sitl.fault_injection import FaultInjector
 from sitl.link_models import XBeeRadio
 
 from tests.netutil import free_tcp_port
@@ -178,3 +183,77 @@ def test_the_world_refuses_a_rotor_the_vehicle_does_not_have(tmp_path):
                        cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "the vehicle has 4 rotors" in r.stderr, r.stderr
     assert not (tmp_path / "sitl-devices.json").exists()
+
+
+# ----------------------------------------------------------------------------- the injector on stand-in devices
+class _Device:
+    """A stand-in sensor: emit(t) returns what it was told to."""
+
+    def __init__(self, out):
+        self.out, self.next_event_ns, self.port = out, 10**18, SimpleNamespace(boot_ns=0)
+
+    def emit(self, t_ns):
+        return self.out(t_ns)
+
+
+def _world():
+    board = SimpleNamespace(thrusts=[4.0, 4.0, 4.0, 4.0], arm_angles=[0.1, -0.2], manipulator_angle=None)
+    commands = []
+    plant = SimpleNamespace(command=lambda *a: commands.append(a))
+    radio = SimpleNamespace(a_to_b=XBeeRadio(np.random.default_rng(0), p_loss=0.01, ber=1e-7),
+                            b_to_a=XBeeRadio(np.random.default_rng(1), p_loss=0.01, ber=1e-7))
+    ahrs = _Device(lambda t: b"attitude-bytes")
+    mocap = _Device(lambda t: [f"pose-{t}".encode()])
+    cfg = SimpleNamespace(sensors=params.load_sensors("default"))
+    return SimpleNamespace(board=board, plant=plant, radio=radio, ahrs=ahrs, mocap=mocap, cfg=cfg, server=None,
+                           rig=None), commands
+
+
+def _at(world, injector, t: float):
+    t_ns = round(t * 1e9)
+    ahrs = world.ahrs.emit(t_ns)          # the world senses first: the injector's events ride on it
+    return ahrs, world.mocap.emit(t_ns)
+
+
+def test_the_injector_acts_on_each_device_at_its_times():
+    world, commands = _world()
+    faults = ["ahrs-nan@1,for=0.5", "mocap-freeze@2,for=1", "rotor-loss@3,rotor=2,fraction=0.25",
+              "servo-stuck@3,servo=2", "radio-blackout@4,for=1", "thrust-sag@6,fraction=0.5,ramp=1"]
+    inj = FaultInjector(world, faults)
+    assert inj.next_event_ns == 1_000_000_000 and world.ahrs.next_event_ns == 1_000_000_000
+    assert _at(world, inj, 0.5) == (b"attitude-bytes", [b"pose-500000000"])        # nothing yet
+    nan_frame, _ = _at(world, inj, 1.0)
+    (msg,) = mavlink2.MAVLink(None).parse_buffer(nan_frame)
+    assert msg.get_type() == "ATTITUDE" and math.isnan(msg.roll) and math.isnan(msg.yawspeed)
+    assert _at(world, inj, 1.5)[0] == b"attitude-bytes"                             # over at T + for
+    assert _at(world, inj, 1.9)[1] == [b"pose-1900000000"]
+    assert _at(world, inj, 2.0)[1] == _at(world, inj, 2.5)[1] == [b"pose-1900000000"]   # frozen
+    assert _at(world, inj, 3.0)[1] == [b"pose-3000000000"]
+    assert world.board.thrusts == [4.0, 1.0, 4.0, 4.0] and world.board.arm_angles == [0.1, -0.2]
+    world.board._device.arm_angles = [0.3, 0.4]                                     # the servo 2 does not follow
+    assert world.board.arm_angles == [0.3, -0.2] and commands[-1][0] == [4.0, 1.0, 4.0, 4.0]
+    _at(world, inj, 4.0)
+    assert world.radio.a_to_b.channel[:2] == world.radio.b_to_a.channel[:2] == (1.0, 1e-7)
+    _at(world, inj, 5.0)
+    assert world.radio.a_to_b.channel[:2] == (0.01, 1e-7)                           # the links file's again
+    for t in (6.0, 6.5, 7.0, 8.0):
+        _at(world, inj, t)
+        k = 1.0 - 0.5 * min(1.0, t - 6.0)
+        assert world.board.thrusts == pytest.approx([4.0 * k, 1.0 * k, 4.0 * k, 4.0 * k])
+    assert [e["t"] for e in inj.record if e["did"] != "ended"] == [1.0, 2.0, 3.0, 3.0, 4.0, 6.0]
+
+
+def test_a_process_fault_signals_the_program_in_the_pids_file(tmp_path):
+    world, _ = _world()
+    proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (tmp_path / "pids.json").write_text(json.dumps({"firmware": proc.pid}))
+        inj = FaultInjector(world, ["firmware-kill@1"], tmp_path / "pids.json")
+        _at(world, inj, 1.0)
+        assert proc.wait(10) == -signal.SIGKILL
+        assert inj.record[0]["pid"] == proc.pid and inj.record[0]["signal"] == "SIGKILL"
+    finally:
+        proc.kill()
+    inj = FaultInjector(world, ["ground-kill@1"], tmp_path / "pids.json")     # no ground in the file
+    _at(world, inj, 1.0)
+    assert "could not send SIGKILL to ground" in inj.record[0]["error"]
