@@ -81,6 +81,9 @@ class AhrsInput:
     def _take(self, fields: tuple, now: float) -> int:
         """ATTITUDE's wire fields: time_boot_ms, roll, pitch, yaw, rollspeed, pitchspeed, yawspeed."""
         time_boot_ms, roll, pitch, yaw, p, q, r = fields
+        if self.latest is not None and time_boot_ms == self.latest.time_boot_ms:
+            self.rejected += 1          # the same sample again: a frozen stream is no fresh attitude
+            return 0
         if not (math.isfinite(roll) and math.isfinite(pitch) and math.isfinite(yaw) and math.isfinite(p)
                 and math.isfinite(q) and math.isfinite(r)) or abs(roll) > math.pi + 1e-6 \
                 or abs(pitch) > math.pi / 2 + 1e-6 or abs(yaw) > math.pi + 1e-6 \

@@ -193,6 +193,7 @@ CRITERIA = {
     "mocap-freeze": _FAILSAFE_LANDING + [_ge("rejected_mocap", 1), _reported(("mocap lost",), 0.5)],
     "ahrs-dropout": _AHRS_LOST,
     "ahrs-nan": _AHRS_LOST,
+    "ahrs-freeze": _AHRS_LOST,
     "rotor-loss": [_motors_off(lambda ctx: 1.0), _le("climb_m", 0.3), _le("excursion_m", 2.0),
                    _reported(("KILL",), 1.0)],
     "servo-stuck": _HELD,

@@ -43,6 +43,7 @@ MATRIX = (
     Row("mocap-freeze", "hover", ("mocap-freeze@6,for=1",)),
     Row("ahrs-dropout", "hover", ("ahrs-dropout@6,for=0.5",)),
     Row("ahrs-nan", "hover", ("ahrs-nan@6,for=0.5",)),
+    Row("ahrs-freeze", "hover", ("ahrs-freeze@6,for=0.5",)),
     Row("rotor-loss", "hover", ("rotor-loss@6,rotor=1",)),
     Row("servo-stuck", "hover", ("servo-stuck@6,servo=1",)),
     Row("thrust-sag", "hover", ("thrust-sag@5,fraction=0.8,ramp=3",)),

@@ -56,6 +56,8 @@ FAULTS: dict[str, FaultKind] = {
     "mocap-freeze": FaultKind("the last motion-capture sample is published again and again",
                               {"for": (1.0, 0.0, 600.0)}),
     "ahrs-dropout": FaultKind("the flight controller's AHRS stream stops", {"for": (0.5, 0.0, 600.0)}),
+    "ahrs-freeze": FaultKind("the AHRS repeats its last frames, byte for byte (a frozen stream)",
+                             {"for": (0.5, 0.0, 600.0)}),
     "ahrs-nan": FaultKind("the AHRS sends ATTITUDE with NaN angles and rates", {"for": (0.5, 0.0, 600.0)}),
     "rotor-loss": FaultKind("one rotor gives a fraction of its commanded thrust",
                             {"rotor": (1, 1, 64), "fraction": (0.0, 0.0, 1.0), **_FOR}),

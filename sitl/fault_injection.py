@@ -13,7 +13,8 @@ by the world's step once ``t_ns >= next_event_ns``):
   every packet lost (blackout), bit errors at ``ber`` (corruption) or ``delay`` s more air latency
   (a latency burst: a congested channel, MAC retries), the links file's values back at the end;
 * sensor faults drop or replace the AHRS bytes (ATTITUDE frames carrying NaN, with a valid CRC: the
-  firmware's edge check must refuse them) and the mocap samples (none, or the last one again);
+  firmware's edge check must refuse them; or the last bytes again, a frozen stream) and the mocap
+  samples (none, or the last one again);
 * actuator faults scale a rotor's thrust, hold an arm servo at its angle of T, or ramp every rotor's
   thrust down (battery sag), re-commanding the plant at once.
 
@@ -64,8 +65,12 @@ class FaultyAhrs(_Wrapped):
         if t_ns >= f.next_event_ns:
             f.apply(t_ns)
         data = self._device.emit(t_ns)
-        if not data or not (f.ahrs_dropout or f.ahrs_nan):
+        if not data or not (f.ahrs_dropout or f.ahrs_nan or f.ahrs_freeze):
+            f.last_ahrs = data or f.last_ahrs
             return data
+        if f.ahrs_freeze and f.last_ahrs:   # the Pixhawk's output stuck: its last bytes again, as often
+            f.ahrs_frozen_frames += 1
+            return f.last_ahrs
         if f.ahrs_nan:      # the Pixhawk's estimator diverged: its ATTITUDE frames carry NaN
             boot_ms = ((t_ns - self._device.port.boot_ns) // 1_000_000) % (1 << 32)
             f.ahrs_nan_frames += 1
@@ -121,9 +126,11 @@ class FaultInjector:
         self.packer = Mavlink2Packer(world.cfg.sensors.ahrs.sysid, world.cfg.sensors.ahrs.compid)
         self._radio_base = (world.radio.a_to_b.channel, world.radio.b_to_a.channel)
         self._active: set[int] = set()
-        self.ahrs_dropout = self.ahrs_nan = self.mocap_dropout = self.mocap_freeze = False
-        self.ahrs_bytes_dropped = self.ahrs_nan_frames = self.mocap_samples_dropped = self.mocap_samples_frozen = 0
+        self.ahrs_dropout = self.ahrs_nan = self.ahrs_freeze = self.mocap_dropout = self.mocap_freeze = False
+        self.ahrs_bytes_dropped = self.ahrs_nan_frames = self.ahrs_frozen_frames = 0
+        self.mocap_samples_dropped = self.mocap_samples_frozen = 0
         self.last_pose = self.frozen_pose = None
+        self.last_ahrs = b""
         self.thrust_scale = [1.0] * n_rotor
         self.stuck_servos: dict[int, float] = {}
         self._ramps: list[tuple[Fault, int]] = []
@@ -149,6 +156,7 @@ class FaultInjector:
         on = [self.faults[i] for i in sorted(active)]
         names = {f.name for f in on}
         self.ahrs_dropout, self.ahrs_nan = "ahrs-dropout" in names, "ahrs-nan" in names
+        self.ahrs_freeze = "ahrs-freeze" in names
         self.mocap_dropout = "mocap-dropout" in names
         if "mocap-freeze" in names and not self.mocap_freeze:
             self.frozen_pose = self.last_pose
@@ -214,5 +222,6 @@ class FaultInjector:
     def summary(self) -> dict:
         """For sitl.json: what was done when, and what the sensor faults withheld."""
         return {"injected": self.record, "ahrs_bytes_dropped": self.ahrs_bytes_dropped,
-                "ahrs_nan_frames": self.ahrs_nan_frames, "mocap_samples_dropped": self.mocap_samples_dropped,
+                "ahrs_nan_frames": self.ahrs_nan_frames, "ahrs_frozen_frames": self.ahrs_frozen_frames,
+                "mocap_samples_dropped": self.mocap_samples_dropped,
                 "mocap_samples_frozen": self.mocap_samples_frozen}

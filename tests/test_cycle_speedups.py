@@ -372,3 +372,17 @@ def test_gain_and_telemetry_rate_changes_apply_at_the_next_cycle():
         fw.cycle(k / 300, None)
         kinds |= {m.get_type() for m in rx.parse_buffer(radio.take()) or []}
     assert "ATTITUDE" not in kinds and {"SERVO_OUTPUT_RAW", "HEARTBEAT", "SYS_STATUS"} <= kinds
+
+
+def test_a_repeated_attitude_sample_is_no_fresh_attitude():
+    """Found by the fault matrix (ahrs-freeze@6,for=0.5): a stream stuck on its last frames -- the same
+    bytes, time_boot_ms not advancing -- kept the AHRS 'fresh', and the firmware flew on a frozen attitude.
+    The repeat is refused and counted, so the sample ages and the commander's AHRS failsafe acts."""
+    ahrs, mav = AhrsInput(), mavlink2.MAVLink(None)
+    frame = mavlink2.MAVLink_attitude_message(1000, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0).pack(mav)
+    assert ahrs.feed(frame, 1.0) == 1
+    for k in range(1, 30):
+        assert ahrs.feed(frame, 1.0 + k / 300) == 0
+    assert ahrs.rejected == 29 and ahrs.age(1.1) == pytest.approx(0.1)
+    later = mavlink2.MAVLink_attitude_message(1004, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0).pack(mav)
+    assert ahrs.feed(later, 1.2) == 1 and ahrs.age(1.2) == 0.0
