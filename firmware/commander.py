@@ -6,7 +6,7 @@ Modes::
     ARMED --uplink silent > FS_UPLINK_TO--> FAILSAFE (level, controlled descent, disarm on the ground)
     FAILSAFE --link back and FS_RESUME--> ARMED
     any --kill, |roll|/|pitch| > FS_ATT_MAX, |e_eta| > FS_ERR_MAX for FS_ERR_TIME--> TERMINATED (motors off)
-    ARMED/FAILSAFE --no AHRS sample for ARM_AHRS_TO--> TERMINATED (no attitude: nothing can be flown)
+    ARMED/FAILSAFE --no AHRS sample for ahrs_lost (0.5 s)--> TERMINATED (no attitude: nothing can be flown)
     ARMED/FAILSAFE --disarm--> DISARMED;  TERMINATED --disarm--> DISARMED (clears the latch)
 
 Kill always wins: it is checked first and nothing but a disarm leaves TERMINATED.
@@ -39,6 +39,9 @@ class Limits:
     ahrs_timeout: float = 0.1        # s, ARM_AHRS_TO
     landed_speed: float = 0.15       # m/s: |climb| below this counts as stopped
     landed_time: float = 1.0         # s stopped in the descent before disarming
+    # s without an AHRS sample in flight that terminate; a shorter gap is ridden through (the loop idles
+    # the motors once the sample is older than ARM_AHRS_TO, and flies again when the stream is back)
+    ahrs_lost: float = 0.5
 
 
 @dataclass
@@ -111,7 +114,7 @@ class Commander:
         self._last = x
         lim = self.limits
         if self.mode in (Mode.ARMED, Mode.FAILSAFE):
-            if x.ahrs_age > lim.ahrs_timeout:   # latched: the motors must not restart when it comes back
+            if x.ahrs_age > lim.ahrs_lost:   # latched: the motors must not restart when it comes back
                 self.terminate(f"AHRS silent for {x.ahrs_age:.2f} s")
                 return self.mode
             if max(abs(x.roll), abs(x.pitch)) > lim.attitude_max:

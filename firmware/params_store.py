@@ -274,7 +274,7 @@ def common_param_defs(telemetry_sys_hz: float = 2.0) -> list[ParamDef]:
         _real("ARM_MAX_TILT", 10 * _DEG, 1 * _DEG, 45 * _DEG, "rad",
               "pre-arm: roll and pitch must be within this (default 10 deg)"),
         _real("ARM_AHRS_TO", 0.1, 0.01, 1.0, "s",
-              "the AHRS sample must be younger than this to arm; older in flight: motors off, latched"),
+              "the AHRS sample must be younger than this to arm; older in flight: motors idle until it is back"),
         _real("TEL_ATT_HZ", 30.0, 0.0, 60.0, "Hz", "ATTITUDE downlink rate (0: off)"),
         _real("TEL_SRV_HZ", 10.0, 0.0, 50.0, "Hz", "SERVO_OUTPUT_RAW downlink rate (0: off)"),
         _real("TEL_SYS_HZ", telemetry_sys_hz, 0.0, 10.0, "Hz", "SYS_STATUS and cycle-timing downlink rate (0: off)"),

@@ -175,9 +175,10 @@ def _no_contacts(m, ctx):
 _WATCHDOG = _motors_off(lambda ctx: _watchdog_limit(ctx["vehicle"]))
 _FAILSAFE_LANDING = [_le("max_tilt_deg", LEVEL_DEG), _le("touchdown_speed_m_s", LANDING_SPEED_MAX),
                      _le("excursion_m", DRIFT_M), _true("motors_off_at_end")]
-#: no attitude: motors off within ARM_AHRS_TO (then the motor lag), said, and never restarted
+#: no attitude: motors idle within ARM_AHRS_TO (then the motor lag), terminated after ahrs_lost (said), and
+#: never restarted (the matrix's gaps are longer than ahrs_lost)
 _AHRS_LOST = [_motors_off(lambda ctx: Limits().ahrs_timeout + FRAME_S + 3 * _tau(ctx["vehicle"]) + TRUTH_S + 0.02),
-              _reported(("KILL",), 0.5), _true("motors_off_at_end"), _le("climb_m", 0.05)]
+              _reported(("KILL",), Limits().ahrs_lost + 0.1), _true("motors_off_at_end"), _le("climb_m", 0.05)]
 _HELD = [_le("max_tilt_deg", LEVEL_DEG), _le("excursion_m", DRIFT_M), _true("landed_at_end")]
 #: each fault's criteria beyond the common ones (no unplanned contact, no program crashed)
 CRITERIA = {

@@ -207,24 +207,28 @@ def test_kill_wins_and_only_disarm_clears_it(start):
 # ============================================================================ the AHRS lost in flight
 @pytest.mark.parametrize("uplink_age", [0.01, 0.7])          # armed, and in the uplink-loss failsafe
 def test_an_ahrs_silent_in_flight_cuts_the_motors_and_they_stay_off_when_it_returns(uplink_age):
-    """Found by the fault matrix (ahrs-dropout@6,for=0.5): with no attitude the loop stopped driving the
-    motors after ARM_AHRS_TO, silently, the mode still ARMED -- and when the stream came back 0.5 s later
-    the motors restarted on the wreck lying on the ground, and it took off again.  Now: TERMINATED, said."""
-    cmd = armed(Limits(ahrs_timeout=0.1))
+    """Found by the fault matrix (ahrs-dropout@6,for=0.5): with no attitude the loop idled the motors after
+    ARM_AHRS_TO, silently, the mode still ARMED -- and when the stream came back the motors restarted on
+    the wreck lying on the ground, and it took off again.  Now a gap beyond ahrs_lost is TERMINATED, said."""
+    cmd = armed(Limits(ahrs_timeout=0.1, ahrs_lost=0.5))
     if uplink_age > 0.5:
         assert cmd.update(inputs(now=0.1, uplink_age=uplink_age)) == Mode.FAILSAFE
         cmd.take_events()
     trace = [(k * DT, cmd.update(inputs(now=0.2 + k * DT, ahrs_age=k * DT, uplink_age=uplink_age)))
-             for k in range(1, 60)]
+             for k in range(1, 200)]
     t_kill = first(trace, Mode.TERMINATED)
-    assert 0.1 < t_kill <= 0.1 + DT + 1e-9
+    assert 0.5 < t_kill <= 0.5 + DT + 1e-9
     assert all(m != Mode.TERMINATED for t, m in trace if t < t_kill)
     assert cmd.take_events() == [f"KILL: AHRS silent for {t_kill:.2f} s: motors off"]
     for k in range(30):                                         # the stream is back, healthy
         assert cmd.update(inputs(now=1.0 + k * DT, uplink_age=0.01)) == Mode.TERMINATED
 
 
-def test_an_ahrs_sample_within_the_timeout_is_no_failure():
-    cmd = armed(Limits(ahrs_timeout=0.1))
-    for k in range(1, 100):
-        assert cmd.update(inputs(now=k * DT, ahrs_age=0.1)) == Mode.ARMED    # at the limit: still fresh
+def test_a_shorter_ahrs_gap_is_ridden_through():
+    """A stalled SITL world or a UART glitch: a gap up to ahrs_lost is no failure of the vehicle (the loop
+    idles the motors while the sample is older than ARM_AHRS_TO, and flies again after)."""
+    cmd = armed(Limits(ahrs_timeout=0.1, ahrs_lost=0.5))
+    for k in range(1, 150):
+        assert cmd.update(inputs(now=k * DT, ahrs_age=k * DT)) == Mode.ARMED    # up to 0.497 s
+    assert cmd.update(inputs(now=0.5, ahrs_age=0.5)) == Mode.ARMED              # at the limit: still
+    assert cmd.update(inputs(now=0.51, ahrs_age=0.003)) == Mode.ARMED
