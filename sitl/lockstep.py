@@ -19,17 +19,7 @@ This module is SITL's server of the protocol in docs/lockstep.md; its frames are
 sitl/lockstep_codec.py's (SITL's own codec).  In real-time mode the world paces
 itself with sitl/pacer.py instead.
 
-Typical loop::
-
-    server = LockstepServer(4560, timeout_s=5.0); server.start()
-    server.wait_for_participants(["firmware", "ground"])
-    t = 0
-    while t < end_ns:
-        written = server.tick_all(t, {"firmware": {"ahrs": n}})   # bytes per device
-        ...read written[name][dev] bytes from each pty master...
-        t_next = min(server.next_due_ns(), t_physics_next); step physics to t_next
-        t = t_next
-    server.close()
+The loop that drives it: docs/lockstep.md.
 """
 from __future__ import annotations
 
@@ -224,7 +214,7 @@ class LockstepServer:
             log.warning("dropped a lockstep connection that is not a participant: %s", exc)
             sock.close()
             return True
-        reason = self._refusal(hello, expected) or ("sent data after HELLO" if end != len(buf) else None)
+        reason = codec.refusal(hello, expected, self._links.keys()) or ("sent data after HELLO" if end != len(buf) else None)
         if reason:
             try:
                 sock.sendall(codec.encode_refuse(reason))
@@ -238,21 +228,6 @@ class LockstepServer:
         log.info("lockstep participant %r registered at %d Hz (reads %s, writes %s)",
                  hello.name, hello.rate_hz, list(hello.reads), list(hello.writes))
         return True
-
-    def _refusal(self, hello: codec.Hello, expected: set[str]) -> Optional[str]:
-        if hello.version != codec.PROTOCOL_VERSION:
-            return (f"it speaks lockstep protocol v{hello.version}, this SITL speaks "
-                    f"v{codec.PROTOCOL_VERSION}")
-        if hello.name not in expected:
-            return f"not an expected participant (expecting {sorted(expected)})"
-        if hello.name in self._links:
-            return "a participant with this name is already registered"
-        if hello.rate_hz == 0:
-            return "rate_hz must be >= 1"
-        for what, names in (("read", hello.reads), ("write", hello.writes)):
-            if len(set(names)) != len(names):
-                return f"duplicate {what} device names {list(names)}"
-        return None
 
     # scheduling
     def next_due_ns(self) -> int:

@@ -126,3 +126,19 @@ def decode_done(body: bytes) -> tuple[int, int, tuple[int, ...]]:
     if len(body) != _SEQ_TIME_N.size + 4 * n:
         raise Malformed(f"DONE announces {n} counts, carries {len(body) - _SEQ_TIME_N.size} bytes")
     return seq, t_ns, struct.unpack_from(f"<{n}I", body, _SEQ_TIME_N.size)
+
+def refusal(hello: Hello, expected, registered) -> str | None:
+    """Why SITL refuses ``hello`` (None: it registers): its protocol version, a name not in
+    ``expected`` or already in ``registered``, a zero rate, a device named twice."""
+    if hello.version != PROTOCOL_VERSION:
+        return f"it speaks lockstep protocol v{hello.version}, this SITL speaks v{PROTOCOL_VERSION}"
+    if hello.name not in expected:
+        return f"not an expected participant (expecting {sorted(expected)})"
+    if hello.name in registered:
+        return "a participant with this name is already registered"
+    if hello.rate_hz == 0:
+        return "rate_hz must be >= 1"
+    for what, names in (("read", hello.reads), ("write", hello.writes)):
+        if len(set(names)) != len(names):
+            return f"duplicate {what} device names {list(names)}"
+    return None
