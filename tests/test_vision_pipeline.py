@@ -128,3 +128,25 @@ def test_bad_input_gives_a_status_never_an_exception(world, tmp_path):
     assert res.status == wire.NO_MODEL and "cannot be loaded" in res.message
     with pytest.raises(DetectorError, match="does not exist"):
         Detector(tmp_path / "none.onnx")
+
+
+def test_a_slide_onto_the_neighbouring_cross_is_a_lost_track_not_the_same_target(world):
+    """The crosses are identical and 0.15 m apart: a view that jumps onto the neighbour in one frame
+    (124 px at 0.3 m: within the pyramidal LK's reach) carries the warp onto it.  The
+    mark does not move in {e}: the innovation of the new centre against the track's estimate (both
+    covariances and the pose's process noise) refuses it, the track is reported lost, and the next
+    acquisition is a new track id -- never the neighbour under the old id."""
+    pipe = VisionPipeline(world.cfg, world.design, redetect_s=10.0)
+    plane = BoardPlane(*world.plane())
+    statuses = []
+    for k, aim in enumerate((0.0, 0.0, 0.15, 0.15, 0.15)):
+        r, p = world.view(0, 0.3, aim_offset=(aim, 0.0))
+        f = world.cam.capture(r, p, 33_000_000 * k)
+        res = pipe.process(f.image, f.seq, f.t_exposure_ns, r, p, plane)
+        statuses.append((res.status, res.track_id))
+        if res.status == wire.OK and res.track_id == 1:
+            assert np.linalg.norm(res.target - world.truth(0)) < CENTRE_ERROR_M, (k, res.target)
+    assert pipe.counts["track_losses"] >= 1, statuses
+    assert wire.LOST in [s for s, _ in statuses], statuses
+    assert statuses[-1] == (wire.OK, 2), statuses          # the neighbour, as a new track
+    assert np.linalg.norm(res.target - world.truth(1)) < CENTRE_ERROR_M

@@ -113,3 +113,18 @@ def test_ground_undistortion_inverts_the_sitl_lens():
     assert np.abs(calib.distort_points(und) - pts).max() < 1e-6
     proj, front = lens.project(rays * 0.7)
     assert front.all() and np.abs(proj - pts).max() < 1e-6
+
+
+def test_mark_gate_passes_the_true_mark_and_refuses_its_neighbour():
+    """Centres of a fixed mark, each seen with its pixel noise (R) and a pose error of sigma_pose:
+    refused at about the gate's 0.1 %; the neighbouring cross 0.15 m away: refused at once."""
+    from ground.vision.gate import SIGMA_POSE, MarkGate
+    rng = np.random.default_rng(3)
+    r = np.diag([0.3e-3, 0.3e-3, 0.5e-3]) ** 2
+    gate, refused = MarkGate(), 0
+    for _ in range(3000):
+        pose_error = rng.normal(0.0, SIGMA_POSE, 3)           # the whole view off by the pose's error this frame
+        z = pose_error + rng.multivariate_normal(np.zeros(3), r)
+        refused += not gate.accept(z, r)
+    assert refused <= 15, refused                            # 0.1 % of 3000 is 3
+    assert not gate.accept(np.array([0.15, 0.0, 0.0]), r) and gate.d2 > 100

@@ -13,7 +13,10 @@ Per frame (grey or BGR, as the camera gives it: distorted):
    the cross's centre to a small fraction of a pixel;
 4. **back-projection** (5.26, :mod:`.backproject`): the centre's ray meets the registered
    board plane: the target in {e}, the plane's normal, a covariance; the cross's span
-   measured on the plane must match the design (a wrong plane or a false mark fails here).
+   measured on the plane must match the design (a wrong plane or a false mark fails here);
+5. **gate** (:mod:`.gate`): the mark is fixed in {e}, so a centre whose innovation against the
+   track's estimate fails the chi-square test (the warp slid onto an identical neighbour) drops
+   the track (LOST); the next acquisition is a new ``track_id``.
 
 Bad input never raises out of :meth:`VisionPipeline.process`: a frame of the wrong size or
 type, a pose or plane that is not finite, a missing or corrupt model (the detector is then
@@ -36,6 +39,7 @@ from params.scene_schema import REGION_SPANS, MarkDesign
 from .backproject import BoardPlane, intersect, span_consistency, target_covariance
 from .calibration import Calibration
 from .detector import DEFAULT_MODEL, Detection, Detector, DetectorError
+from .gate import MarkGate
 from .morphology import CrossFit, find_cross
 from .tracker import SimilarityTracker
 
@@ -90,6 +94,7 @@ class VisionPipeline:
         except DetectorError as exc:
             self.detector, self.model_error = None, str(exc)
         self.tracker = SimilarityTracker()
+        self.gate = MarkGate()
         self._template_centre = np.zeros(2)
         self._last_detect_ns = -(1 << 62)
         self._misses = 0
@@ -230,6 +235,7 @@ class VisionPipeline:
                 self.tracker.active = True
             if detected and not recheck:   # a new acquisition (a confirmed re-check keeps its id)
                 self.track_id += 1
+                self.gate.reset()
             timing["detect_ms"] = (time.perf_counter() - t1) * 1e3
             if not self.tracker.active:
                 status = wire.LOST if was_tracking else wire.SEARCHING
@@ -257,6 +263,12 @@ class VisionPipeline:
             self.tracker.active = False
             return VisionResult(wire.SEARCHING, seq, t_ns, n_crosses=n_crosses, detected=detected,
                                 track_id=self.track_id, message="only excluded crosses in view", stages=stages)
+        if not self.gate.accept(target, cov):   # the warp slid onto another (identical) cross
+            self.tracker.active = False
+            self.counts["track_losses"] += 1
+            return VisionResult(wire.LOST, seq, t_ns, n_crosses=n_crosses, detected=detected, track_id=self.track_id,
+                                message=f"the centre moved in {{e}}: innovation d^2 {self.gate.d2:.0f} > "
+                                        f"{self.gate.gate:.1f}", stages=stages)
         self._misses = 0
         stages["centre"] = pixel
         # the found centre becomes the template's: W^-1 of its place in this (distorted) frame
