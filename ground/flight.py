@@ -48,6 +48,7 @@ from .rig.kill_relay import RigKillRelay
 from .scenarios import build, ground_program
 from .vehicle_link import VehicleLink
 from .work.operator import operator_work
+from .work.vision_guide import VisionGuide
 
 RATE_HZ = 120
 log = logging.getLogger("ground.flight")
@@ -86,6 +87,8 @@ class GroundFlight:
             operator_work(vehicle, gains, scene) if carries_arm else None)
         self.exp = experiment if experiment is not None else self.interactive
         self.work = getattr(self.exp, "work", None)      # chapter 5's mode (ground/work/), if the scenario is one
+        if self.work is not None and getattr(self.exp, "vision", False):   # drill-vision: the camera aims it
+            self.work.guide = VisionGuide(session, vehicle.name, load_scene(self.exp.scene).board)
         self._open_bus(session, vehicle.name,
                        (topics.ESTIMATE.topic, *((topics.WORK.topic,) if self.work is not None else ())))
         self.armed_requested = False
@@ -283,6 +286,8 @@ class GroundFlight:
     def close(self) -> None:
         if self.interactive is not None:
             self.interactive.close()
+        if self.work is not None and getattr(self.work, "guide", None) is not None:
+            self.work.guide.close()
         self._alive.undeclare()
         self._sub.undeclare()
         self.rig_kill.close()

@@ -52,7 +52,7 @@ def free_port() -> int:
 
 #: what a run writes into its folder and the launcher or the scorer reads back: cleared before a run
 RUN_OUTPUTS = ("sitl-devices.json", "sitl.json", "summary.json", "log.ulg", "timing.ulg", "firmware-params.json",
-               "pids.json")
+               "pids.json", "vision.json")
 EXIT_USAGE = 2
 
 
@@ -231,6 +231,10 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
         gains_args = ["--gains", str(gains)] if gains else []
         if exp.with_manipulator:
             sitl_args.append("--manipulator")
+        vision = getattr(exp, "vision", False)       # drill-vision: the camera's frames, the vision process
+        if vision:
+            sitl_args += ["--camera", "camera", "--camera-rate", str(exp.notes["camera_rate_hz"]),
+                          "--mark-spread", str(exp.notes["mark_spread_m"])]
         if gui:
             sitl_args.append("--gui")
         if realtime > 0:
@@ -248,6 +252,9 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
             fw.append("--manipulator")
         if firmware:
             run.start("firmware", fw)
+        if vision:
+            run.start("vision", ["-m", "ground.vision", "--vehicle", vehicle, "--bus", bus_ep, "--scene", exp.scene,
+                                 "--out", str(out / "vision.json")])
         run.start("ground", ["-m", ground_program(vehicle), "--vehicle", vehicle, "--scenario", scenario,
                              "--radio", dev["radio-ground"], "--bus", bus_ep, *lock, *ground_signing, *gains_args,
                              *(["--duration", str(duration)] if duration is not None else [])])

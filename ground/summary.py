@@ -305,6 +305,8 @@ def summarise(run_dir: Path, exp: Experiment, seed: int, wall_s: float) -> dict:
     run_dir = Path(run_dir)
     log = read_log(run_dir / "log.ulg")
     sitl = read_sitl(run_dir / "sitl.json")
+    if (run_dir / "vision.json").is_file():      # the ground vision process's record (ground/vision/service.py)
+        sitl["vision"] = json.loads((run_dir / "vision.json").read_text())
     timing_path = run_dir / TIMING_FILE
     timing = timing_metrics(read_log(timing_path, required=())) if timing_path.is_file() else None
     truth = Truth(log)

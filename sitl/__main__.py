@@ -21,7 +21,10 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from params import ParamError, bus, load_links, load_scene, load_sensors, load_vehicle
+from params.camera_schema import load_camera
 from params.faults import FAULTS, FaultError, check_faults
 from params.loader import PARAMS_DIR
 from params.rig_schema import load_rig
@@ -92,6 +95,11 @@ def main(argv: list[str] | None = None) -> int:
                     help="bus recorders (the logger) to wait for before anything is published: each declares "
                          "the liveliness token arcflight/<vehicle>/recorder/<name> once it listens")
     ap.add_argument("--physics-hz", type=float, default=1200.0)
+    ap.add_argument("--camera", help="camera file (params/sensors/, e.g. camera): the eye-in-hand camera's frames "
+                                     "of the board on camera/frame (sitl/sensors/camera_feed.py)")
+    ap.add_argument("--camera-rate", type=float, default=10.0, help="Hz of the rendered frames")
+    ap.add_argument("--mark-spread", type=float, default=0.0,
+                    help="m: the board's marks drawn by the seed up to this far from the scene file's (along u, v)")
     ap.add_argument("--wind", default="0,0,0", type=_numbers(3), help="mean wind in {e}, m/s")
     ap.add_argument("--gust", type=float, default=0.0, help="gust standard deviation, m/s")
     ap.add_argument("--maestro", type=Path,
@@ -108,6 +116,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         vehicle, sensors = load_vehicle(args.vehicle), load_sensors(args.sensors)
         links, scene = load_links(args.links, vehicle), load_scene(args.scene)   # the vehicle's actuator baud
+        if args.mark_spread > 0.0 and scene.board is not None:
+            from .sensors.camera_feed import moved_marks
+            scene = moved_marks(scene, np.random.default_rng([args.seed, 12]), args.mark_spread)
         maestro = _maestro_settings(args.maestro, vehicle, links)
         faults = check_faults(args.fault, args.duration)
         # pybullet prints its banner on import: only once the files are good, so that a bad
@@ -121,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
                           dev_dir=args.run / "dev", start_position=(x0, y0, 0.0),
                           with_manipulator=args.manipulator, planned_contacts=tuple(args.planned), wind_mean=args.wind,
                           wind_gust_std=args.gust, maestro=maestro,
-                          rig=load_rig(args.rig) if args.rig else None, rotor_faults=tuple(args.rotor_fault))
+                          rig=load_rig(args.rig) if args.rig else None, rotor_faults=tuple(args.rotor_fault),
+                          camera=load_camera(args.camera) if args.camera else None, camera_rate=args.camera_rate)
         args.run.mkdir(parents=True, exist_ok=True)
         world = World(cfg)
         try:
@@ -174,7 +186,8 @@ def main(argv: list[str] | None = None) -> int:
                    "board_force": world.board_force,
                    "work": world.work.summary() if world.work is not None else None,
                    "faults": {**injector.summary(),
-                              "participants_dropped": world.server.dropped if world.server else {}}}
+                              "participants_dropped": world.server.dropped if world.server else {}},
+                   "camera": world.camera.summary() if world.camera is not None else None}
         if world.rig is not None:
             summary["rig"] = world.rig.summary()
             world.rig.save_truth(args.run / "rig-truth.npz")

@@ -67,6 +67,7 @@ from .pty import PtyPoller
 from .rig.stage import RigStage
 from .scene import Scene, build_scene
 from .sensors import Ahrs, Mocap, Truth
+from .sensors.camera_feed import CameraFeed
 from .sensors.timing import NEVER
 from .work_cell import WorkCell, carries_tool
 
@@ -99,6 +100,8 @@ class WorldConfig:
     maestro: MaestroSettings | None = None   # the servo controller's settings (None: no serial timeout)
     rig: Tree | None = None                  # a rig file: the vehicle flies on the arm (sitl/rig/stage.py)
     rotor_faults: tuple = ()                 # on a rig: (rotor, speed fraction, from t) triples
+    camera: Tree | None = None               # a camera file: its frames of the board (sitl/sensors/camera_feed.py)
+    camera_rate: float = 10.0                # Hz
 
 
 @dataclass
@@ -128,7 +131,7 @@ class World:
             raise
 
     def _open(self, cfg: WorldConfig) -> None:
-        seeds = np.random.SeedSequence(cfg.seed).spawn(6)
+        seeds = np.random.SeedSequence(cfg.seed).spawn(7)
         rng = [np.random.default_rng(s) for s in seeds]
         v = cfg.vehicle
         wind = Wind(cfg.wind_mean, cfg.wind_gust_std, cfg.wind_gust_tau, rng[0])
@@ -185,6 +188,10 @@ class World:
         self._pub_truth = bus.declare_publisher(self.session, name, bus.SIM_TRUTH)
         self._pub_wrench = (bus.declare_publisher(self.session, name, bus.BOARD_WRENCH)
                             if self.work is not None else None)
+        self.camera = None
+        if cfg.camera is not None and self.scene is not None and self.scene.board is not None:
+            self.camera = CameraFeed(cfg.camera, v, cfg.scene, rng[6], self.session, cfg.camera_rate, cfg.lockstep)
+            self._closers.append(self.camera.close)
 
         if cfg.lockstep:
             self.server = LockstepServer(cfg.lockstep_bind, timeout_s=cfg.lockstep_timeout_s)
@@ -317,6 +324,8 @@ class World:
         t_ns = plant.t_ns
         if t_ns >= self._sense_due:
             self._sense(t_ns)
+        if self.camera is not None and t_ns >= self.camera.next_ns:
+            self.camera.step(t_ns, plant.state())
         if self.rig is not None:
             self._pending["rig"]["arm"] += self.rig.publish_arm(t_ns)
         if not self._ticking:

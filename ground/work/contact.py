@@ -100,6 +100,10 @@ class ContactLaw:
         self._lever_t = t
         return self._lever
 
+    def carry_lever(self, other: "ContactLaw") -> None:
+        """Take ``other``'s low-passed lever (a law re-planned on a moved target, the same arm and attitude)."""
+        self._lever, self._lever_t = other._lever, other._lever_t
+
     def body_for_tip(self, tip_t) -> np.ndarray:
         return self.frame.body_for_tip(tip_t, rot_be(self.roll, 0.0, self.yaw), self.tip_b)
 

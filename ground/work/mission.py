@@ -18,9 +18,15 @@ Each flight, on the ground loop's clock (the mocap capture times)::
     LAND      minimum-jerk descent; disarm once on the ground; the next flight starts after
               GROUND_WAIT (a screwdriver gets its next screw meanwhile: sitl/work_cell.py)
 
-The target comes from a :class:`~ground.work.target.TargetSource` (the registered board
-today, vision later), read every cycle until the approach starts and frozen from then to the
-end of the retreat.  Every phase change is an event text ("mark_1 WORK (touch) at 12.34 s")
+The target comes from a :class:`~ground.work.target.TargetSource` (the registered board),
+read every cycle until the approach starts and frozen from then to the end of the retreat.
+With a vision ``guide`` (ground/work/vision_guide.py) the source only gives each mark's rough
+place, where the flight aligns first; at the end of the align the mission takes the guide's
+target: none yet, it holds the align pose up to VISION_WAIT s more, then aborts the flight
+(RETURN, no contact); one more than REAIM_TOL from the aimed one, it re-aims and holds the new
+align pose (at most MAX_REAIMS times); else it approaches the vision target.  From then to the
+touch the guide must go on seeing the mark there (within APPROACH_DRIFT): VISION_GRACE s
+without it and the approach retreats.  It never drills on a stale, lost or moved target.  Every phase change is an event text ("mark_1 WORK (touch) at 12.34 s")
 for the ground's event topic; :meth:`WorkMission.record` is the cycle's ``ground/work``
 sample.
 """
@@ -58,6 +64,11 @@ DISARM_AFTER = 1.0    # s on the ground after the descent
 GROUND_WAIT = 1.5     # s disarmed before the next flight arms
 STANDOFF = 0.05       # m: z^t of the tip at the align pose and after the retreat
 BEHIND = 0.25         # m: the take-off / landing point behind the align pose, along Z^t
+VISION_WAIT = 4.0     # s the align is held past its time for a vision target, then the flight is aborted
+REAIM_TOL = 1e-3      # m: a vision target this far from the aimed one re-aims the align (another hold)
+MAX_REAIMS = 3
+VISION_GRACE = 0.3    # s without a good vision target in the approach before the touch: retreat
+APPROACH_DRIFT = 3e-3  # m: the vision target moving this far from the frozen one in the approach: retreat
 
 
 class Phase(enum.IntEnum):
@@ -144,14 +155,18 @@ class WorkMission:
         self._done_seen: float | None = None   # when the tip first said the work is done
         self._release: tuple[float, float] | None = None   # (t, F) the push began ramping down
         self._last_force = 0.0
+        self.guide = None                # vision (ground/work/vision_guide.py); None: the source's target
+        self._t_ns = 0                   # the cycle's mocap capture time (the guide's clock)
+        self._reaims = 0
+        self._unseen_since: float | None = None
         self.flight = self._plan(0, None)
         self.state.setpoint = self._ground_setpoint()
         self.state.manipulator = self.m.stow
 
     # ------------------------------------------------------------------ planning
-    def _plan(self, k: int, t: float | None, start=None) -> Flight:
+    def _plan(self, k: int, t: float | None, start=None, target: Target | None = None) -> Flight:
         op = self.ops[k]
-        target = self.source.target(op.mark, t or 0.0)
+        target = target or self.source.target(op.mark, t or 0.0)
         if target is None:
             raise ValueError(f"target {op.mark} is not known to {type(self.source).__name__}")
         reach = op.reach or check_reach(self.v, target.frame, op.roll)
@@ -176,6 +191,7 @@ class WorkMission:
         """Advance to the mocap sample (t, pose); ``loop`` the position loop (its ARC's estimate is
         taken at the approach), ``link`` the vehicle link (arm, disarm)."""
         position = np.asarray(pose["position"], dtype=float)
+        self._t_ns = int(pose.get("t_ns", 0))
         rot = rot_from_quat(np.asarray(pose["quat"], dtype=float))
         st = MissionState(manipulator=self._arm(t), tip=self.flight.law.tip_in_target(position, rot))
         self.flight.law.lever(t, rot)       # its low-pass runs before the law engages
@@ -213,6 +229,9 @@ class WorkMission:
                 self._enter(Phase.ALIGN, t)
                 self._refresh_target(t)
             elif p == Phase.ALIGN:
+                if self.guide is not None and not self._guided(t):
+                    return
+                f = self.flight
                 f.law.engage(loop.arc.theta_hat, rot, STANDOFF)
                 self._enter(Phase.APPROACH, t, f"(mass {f.law.mass:.3f} kg, F_Delta "
                                                f"{np.round(f.law.f_delta_e, 3).tolist()} N)")
@@ -246,6 +265,9 @@ class WorkMission:
             elif self.phase == Phase.APPROACH and t - self.t_phase > APPROACH_MAX:
                 self._start_retreat(t, tip_z, "(no contact)")
                 force = 0.0
+            elif self.phase == Phase.APPROACH and self._unseen(t):
+                self._start_retreat(t, tip_z, "(vision lost before the touch)")
+                force = 0.0
             if prof.phase is ForcePhase.DONE and self.phase == Phase.WORK:
                 if self._release is None:
                     self._release = (t, self._last_force)
@@ -275,6 +297,52 @@ class WorkMission:
         st.setpoint = Setpoint(pos=step.body_d, vel=np.zeros(3), acc=np.zeros(3),
                                roll=np.array([op.roll, 0.0, 0.0]), yaw=np.array([f.yaw, 0.0, 0.0]))
 
+    def _guided(self, t: float) -> bool:
+        """At the align's end with a vision guide: True to approach the (re-planned) vision target now;
+        False while holding for one, re-aiming at it, or after aborting the flight (module docstring)."""
+        f = self.flight
+        found, why = self.guide.target(f.op.mark, self._t_ns)
+        if found is None:
+            if t - self.t_phase > ALIGN_TIME + VISION_WAIT:
+                self._abort(t, f"(no vision target: {why})")
+            return False
+        moved = float(np.linalg.norm(found.frame.origin - f.target.frame.origin))
+        if moved > REAIM_TOL:
+            if self._reaims >= MAX_REAIMS:
+                self._abort(t, f"(the vision target still moves {moved * 1000:.1f} mm after {MAX_REAIMS} re-aims)")
+                return False
+            self._reaims += 1
+            self.flight = self._plan(self.k, t, start=f.start, target=found)
+            new = self.flight
+            new.law.carry_lever(f.law)
+            self._traj = waypoints(Pose(*f.align, f.op.roll, f.yaw), [(Pose(*new.align, new.op.roll, new.yaw), ALIGN_TIME)])
+            self._enter(Phase.ALIGN, t, f"(re-aimed by vision: {moved * 1000:.1f} mm)")
+            return False
+        self.flight = self._plan(self.k, t, start=f.start, target=found)
+        self.flight.law.carry_lever(f.law)
+        self.events.append(f"{f.op.mark} vision target {np.round(found.frame.origin * 1000, 2).tolist()} mm "
+                           f"(sigma {found.sigma * 1000:.2f} mm)")
+        return True
+
+    def _unseen(self, t: float) -> bool:
+        """In the approach with a vision guide: the mark not seen at the frozen target for VISION_GRACE s."""
+        if self.guide is None:
+            return False
+        found, _ = self.guide.target(self.flight.op.mark, self._t_ns)
+        if found is not None and np.linalg.norm(found.frame.origin - self.flight.target.frame.origin) <= APPROACH_DRIFT:
+            self._unseen_since = None
+            return False
+        if self._unseen_since is None:
+            self._unseen_since = t
+        return t - self._unseen_since > VISION_GRACE
+
+    def _abort(self, t: float, why: str) -> None:
+        """From the align pose straight to the landing point: no contact."""
+        f = self.flight
+        self._traj = waypoints(Pose(*f.align, f.op.roll, f.yaw), [(Pose(f.home[0], f.home[1], f.align[2], 0.0, f.yaw),
+                                                                    RETURN_TIME)])
+        self._enter(Phase.RETURN, t, why)
+
     def _start_retreat(self, t: float, tip_z: float, why: str) -> None:
         self._retreat = (tip_z, STANDOFF)
         self._enter(Phase.RETRACT, t, why)
@@ -296,7 +364,8 @@ class WorkMission:
             self._enter(Phase.FINISHED, t)
             return
         self.k += 1
-        self._done_seen = self._release = None
+        self._done_seen = self._release = self._unseen_since = None
+        self._reaims = 0
         self.flight = self._plan(self.k, t)
         self.t_flight = t + GROUND_WAIT - ARM_AT
         self._armed_requested = False

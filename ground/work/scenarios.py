@@ -21,6 +21,7 @@
 tests).  Before anything flies every
 operation's touch pose is checked (ground/control/tool_reach.check_reach): a vehicle whose
 tool cannot reach a mark at its roll refuses to start with the reason (:class:`ReachError`).
+``drill-vision`` is ``drill`` aimed by the camera (seed 5.5; docs/vision.md).
 contact-force with a duration holds 3 and 5 N only (at 1 N the F/T sensor's own 0.04 N noise is
 4 % of F_d).
 """
@@ -47,7 +48,13 @@ RELEASE = 0.5                   # s: a push that is not ended by a breakthrough 
 SEAT_DWELL = 0.4                # s: a 280 rpm driver turns 1.9 times, 2.5 mm of thread at 1.35 mm a turn
 EASE = ((0.0015, 2.0),)         # (m before the back face, N)
 SCENE = "board"
-VEHICLES = {"drill": "hquad_drill", "screw": "hquad_screw", "contact-force": "hquad_drill"}
+VEHICLES = {"drill": "hquad_drill", "screw": "hquad_screw", "contact-force": "hquad_drill",
+            "drill-vision": "hquad_drill"}
+#: drill-vision: the marks drawn up to this far from the scene file's (the ground knows only those), the
+#: camera's rendered rate, and the time a flight may spend on vision (holding for a target, re-aiming)
+MARK_SPREAD = 0.012   # m along u and v
+CAMERA_RATE = 5.0     # Hz
+VISION_ALLOWANCE = 2 * M.ALIGN_TIME + 1.0
 
 
 class ReachError(ValueError):
@@ -108,6 +115,7 @@ class WorkExperiment:
     # a ground contact at touch-down speed from then on is one of theirs (ground/summary.py)
     landing_from: float | None = None
     notes: dict = field(default_factory=dict)
+    vision: bool = False                      # guided by the ground vision process (drill-vision)
 
     @property
     def work(self) -> WorkMission:
@@ -181,6 +189,16 @@ def drill(vehicle: Tree, duration: float | None = None) -> WorkExperiment:
     return _experiment("drill", vehicle, ops, allowance, {"operation": "drill"})
 
 
+def drill_vision(vehicle: Tree, duration: float | None = None) -> WorkExperiment:
+    """``drill`` with the marks where the world drew them (up to MARK_SPREAD from the scene file's) and
+    each hole aimed by the vision guide (ground/work/vision_guide.py, mission.py's vision steps)."""
+    ops, allowance = _profile_ops("drill", vehicle, duration)
+    exp = _experiment("drill-vision", vehicle, ops, allowance + VISION_ALLOWANCE,
+                      {"operation": "drill", "mark_spread_m": MARK_SPREAD, "camera_rate_hz": CAMERA_RATE})
+    exp.vision = True
+    return exp
+
+
 def screw(vehicle: Tree, duration: float | None = None) -> WorkExperiment:
     ops, allowance = _profile_ops("screw", vehicle, duration)
     return _experiment("screw", vehicle, ops, allowance, {"operation": "screw"})
@@ -200,7 +218,7 @@ def contact_force(vehicle: Tree, duration: float | None = None) -> WorkExperimen
                        {"operation": "press", "steps_N": [f for f, _ in steps], "step_hold_s": hold})
 
 
-WORK_EXPERIMENTS = {"contact-force": contact_force, "drill": drill, "screw": screw}
+WORK_EXPERIMENTS = {"contact-force": contact_force, "drill": drill, "screw": screw, "drill-vision": drill_vision}
 
 
 def default_vehicle(scenario: str) -> str | None:

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from .mission import Phase
+from .vision_scoring import vision_metrics
 
 STEADY_AFTER = 0.5    # s after F_d settles at a level
 STEADY_GUARD = 0.1    # s before it leaves it
@@ -139,6 +140,8 @@ def work_metrics(log, truth, exp, sitl: dict) -> dict:
         out[name] = [{**_record_for(records, op.mark, key), **{k: v for k, v in p.items() if k != "touched"}}
                      for op, p in zip(mission.ops, per_op)]
         out["records_off_mark"] = [r for r in records if r.get("mark") not in {op.mark for op in mission.ops}]
+    if getattr(exp, "vision", False):
+        out["vision"] = vision_metrics(work, exp, sitl)
     if kind == "press":
         out["force_steps"] = _steps(work, t_ft, push)
         out["records"] = records        # nothing may be cut: the spindle is off

@@ -1,0 +1,258 @@
+"""The ground vision process: camera frames in, the mark's target out (seed 5.5 on the bus).
+
+    python -m ground.vision --vehicle hquad_drill --bus tcp/127.0.0.1:7447 [--scene board] [--out vision.json]
+
+Inputs, each checked where it enters (a bad one refused and counted by reason, never a crash):
+
+* ``camera/frame`` v1 (params/camera_wire.FrameReader: version, format, the camera file's size,
+  length, timing); a queue of one frame: a newer frame replaces one not yet processed (counted
+  ``dropped``), so a slow pipeline works on the newest view and the memory stays bounded;
+* ``mocap/pose`` (ground/mocap_input.PoseInput, the flight loop's own checks): the body pose,
+  interpolated to the frame's exposure instant (:class:`PoseHistory`);
+* ``ground/work``: the manipulator angle the mission commands (its servo holds it; a
+  non-finite or out-of-range angle is refused) -- with the body pose and the camera file's mount,
+  the camera's pose at the exposure (params/camera_mount.camera_pose_from_body).
+
+Per frame it runs :class:`~ground.vision.pipeline.VisionPipeline` (detect, track, gate,
+morphology, back-projection on the registered board's plane; a new track starts on the cross
+nearest where the tool's axis meets the board, :func:`tool_hint`: the mark the vehicle aligns
+on, not a neighbour nearer the image's centre) and publishes ``vision/target`` v1
+with the frame's seq and exposure instant; ``t_ns`` is the exposure instant plus the
+processing time (frame received to target sent).  No frame for ``silence_s`` (wall): a
+NO_FRAMES target every ``silence_s``, so that the ground tells a dead camera from a slow one.
+SIGTERM and Ctrl-C end it cleanly; ``--out`` then gets the run's record (counts, latency,
+rate, and each frame's result: the summary's vision figures).
+"""
+from __future__ import annotations
+
+import json
+import queue
+import signal
+import threading
+import time
+from bisect import bisect_left
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+
+from firmware.frames import rot_from_quat
+from params import Tree, bus
+from params import camera_wire as wire
+from params.camera_mount import camera_pose_from_body
+from params.schema import arm_axis, tool_tip
+from params.scene_schema import face_axes, face_point, mark_design
+
+from .. import topics
+from ..mocap_input import PoseInput
+from .backproject import BoardPlane
+from .calibration import Calibration
+from .pipeline import VisionPipeline, VisionResult
+
+MAX_POSE_GAP_NS = 50_000_000    # a pose this far from the exposure (no sample around it) is not used
+POSE_WAIT_S = 0.05              # wall s a frame waits for the mocap sample after its exposure
+SILENCE_S = 2.0
+
+
+class PoseHistory:
+    """The last second of mocap poses, interpolated to an instant (position linear, quaternion nlerp)."""
+
+    def __init__(self, keep: int = 240):
+        self._t: deque[int] = deque(maxlen=keep)
+        self._pose: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=keep)
+        self._lock = threading.Lock()
+        self._new = threading.Condition(self._lock)
+
+    def add(self, pose: dict) -> None:
+        with self._new:
+            self._t.append(int(pose["t_ns"]))
+            self._pose.append((np.asarray(pose["position"], dtype=float), np.asarray(pose["quat"], dtype=float)))
+            self._new.notify_all()
+
+    def wait_past(self, t_ns: int, timeout: float) -> None:
+        with self._new:
+            self._new.wait_for(lambda: bool(self._t) and self._t[-1] >= t_ns, timeout=timeout)
+
+    def at(self, t_ns: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """(R_b^e, p_b^e) at ``t_ns``, or None with no sample within MAX_POSE_GAP_NS of it."""
+        with self._lock:
+            ts, poses = list(self._t), list(self._pose)
+        if not ts:
+            return None
+        i = bisect_left(ts, t_ns)
+        if 0 < i < len(ts):
+            (p0, q0), (p1, q1) = poses[i - 1], poses[i]
+            a = (t_ns - ts[i - 1]) / max(ts[i] - ts[i - 1], 1)
+            q1 = q1 if q0 @ q1 >= 0.0 else -q1
+            return rot_from_quat(q0 + a * (q1 - q0)), p0 + a * (p1 - p0)
+        j = min(i, len(ts) - 1)
+        if abs(ts[j] - t_ns) > MAX_POSE_GAP_NS:
+            return None
+        return rot_from_quat(poses[j][1]), poses[j][0]
+
+
+def tool_hint(calib: Calibration, manipulator: Tree, angle: float, body, camera_pose, plane: BoardPlane):
+    """Where the tool's axis meets the board, as a (distorted) pixel of the frame; None if it does not
+    meet it in front of the tool or lands behind the camera."""
+    r_b, p_b = body
+    r_c, p_c = camera_pose
+    tip, axis = p_b + r_b @ tool_tip(manipulator, angle), r_b @ arm_axis(angle)
+    along = float(plane.normal @ axis)
+    if along > -1e-6:
+        return None
+    x = tip + axis * float(plane.normal @ (plane.point - tip)) / along
+    xc = r_c.T @ (x - p_c)
+    if xc[2] <= 1e-3:
+        return None
+    u, v, _ = calib.K @ (xc / xc[2])
+    return tuple(calib.distort_points(np.array([[u, v]]))[0])
+
+
+class VisionService:
+    """The process's state: subscriptions, the pipeline, the record (module docstring)."""
+
+    def __init__(self, session, vehicle: Tree, camera: Tree, board: Tree, model_path=None):
+        self.v, self.camera = vehicle, camera
+        n, _, _ = face_axes(board.normal)
+        self.plane = BoardPlane(face_point(board, (0.0, 0.0)), n)
+        kw = {"model_path": model_path} if model_path else {}
+        self.pipeline = VisionPipeline(camera, mark_design(board), **kw)
+        self.frames = wire.FrameReader(int(camera.image.width), int(camera.image.height))
+        self.poses, self.pose_input = PoseHistory(), PoseInput()
+        self.manipulator: float | None = None
+        self.refused_work = 0
+        self.dropped = 0
+        self._inbox: queue.Queue = queue.Queue(maxsize=1)
+        name = vehicle.name
+        self._pub = bus.declare_publisher(session, name, bus.VISION_TARGET)
+        self._subs = [session.declare_subscriber(bus.key_expr(name, bus.CAMERA_FRAME), self._on_frame),
+                      session.declare_subscriber(bus.key_expr(name, bus.MOCAP_POSE), self._on_pose),
+                      session.declare_subscriber(bus.key_expr(name, topics.WORK.topic), self._on_work)]
+        self.records: list[dict] = []
+        self.latency_ms: list[float] = []
+        self._t_first = self._t_last = None
+
+    # ------------------------------------------------------------------ inputs (Zenoh's threads)
+    def _on_frame(self, sample) -> None:
+        frame = self.frames.read(bytes(sample.payload))
+        if frame is None:
+            return
+        item = (frame, time.perf_counter())
+        try:
+            self._inbox.put_nowait(item)
+        except queue.Full:
+            try:
+                self._inbox.get_nowait()
+                self.dropped += 1
+            except queue.Empty:
+                pass
+            self._inbox.put_nowait(item)
+
+    def _on_pose(self, sample) -> None:
+        pose = self.pose_input.check(bytes(sample.payload), time.monotonic())
+        if pose is not None:
+            self.poses.add(pose)
+
+    def _on_work(self, sample) -> None:
+        try:
+            q = float(topics.WORK.unpack(bytes(sample.payload))["manipulator"])
+        except (ValueError, KeyError, TypeError):
+            q = float("nan")
+        if np.isfinite(q) and abs(q) <= np.pi:
+            self.manipulator = q
+        else:
+            self.refused_work += 1
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, stop: threading.Event, silence_s: float = SILENCE_S) -> None:
+        last = time.monotonic()
+        while not stop.is_set():
+            try:
+                frame, received = self._inbox.get(timeout=silence_s)
+            except queue.Empty:
+                if time.monotonic() - last >= silence_s:
+                    res = self.pipeline.silence(0, 0)
+                    self._pub.put(res.encode(0))
+                    last = time.monotonic()
+                continue
+            last = time.monotonic()
+            self.process(frame, received)
+
+    def process(self, frame: wire.CameraFrame, received: float) -> None:
+        self.poses.wait_past(frame.t_exposure_ns, POSE_WAIT_S)
+        body = self.poses.at(frame.t_exposure_ns)
+        if body is None or self.manipulator is None:
+            why = "no mocap pose at the exposure" if body is None else "no manipulator angle (ground/work)"
+            res = VisionResult(wire.BAD_FRAME, frame.seq, frame.t_exposure_ns, message=why)
+        else:
+            m, q = self.v.manipulator, self.manipulator
+            r_c, p_c = camera_pose_from_body(self.camera, m, q, *body)
+            hint = tool_hint(self.pipeline.calib, m, q, body, (r_c, p_c), self.plane)
+            res = self.pipeline.process(frame.image, frame.seq, frame.t_exposure_ns, r_c, p_c, self.plane, hint=hint)
+        latency = time.perf_counter() - received
+        self._pub.put(res.encode(frame.t_exposure_ns + round(latency * 1e9)))
+        self.latency_ms.append(latency * 1e3)
+        now = time.perf_counter()
+        self._t_first = self._t_first or now
+        self._t_last = now
+        self.records.append({"seq": frame.seq, "t_exposure_ns": frame.t_exposure_ns, "status": res.status,
+                             "track_id": res.track_id, "detected": res.detected, "quality": res.quality,
+                             "target": None if res.target is None else [float(x) for x in res.target],
+                             "sigma_m": None if res.covariance is None else float(np.sqrt(np.trace(res.covariance))),
+                             "message": res.message})
+
+    def summary(self) -> dict:
+        c = self.pipeline.counts
+        lat = np.asarray(self.latency_ms)
+        span = (self._t_last - self._t_first) if self._t_first is not None else 0.0
+        return {"frames": c["frames"], "detections": c["detections"], "track_losses": c["track_losses"],
+                "bad_frames": c["bad_frames"], "dropped": self.dropped, "refused": dict(self.frames.refused),
+                "refused_work": self.refused_work, "ok": sum(r["status"] == wire.OK for r in self.records),
+                "latency_ms_median": float(np.median(lat)) if lat.size else None,
+                "latency_ms_p95": float(np.percentile(lat, 95)) if lat.size else None,
+                "fps": (len(lat) - 1) / span if span > 0 else None, "records": self.records}
+
+    def close(self) -> None:
+        for s in self._subs:
+            s.undeclare()
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    from params import ParamError, load_scene, load_vehicle
+    from params.camera_schema import load_camera
+
+    ap = argparse.ArgumentParser(prog="python -m ground.vision", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--vehicle", default="hquad_drill")
+    ap.add_argument("--bus", default=bus.DEFAULT_ENDPOINT)
+    ap.add_argument("--scene", default="board", help="the scene whose registered board the marks are on")
+    ap.add_argument("--camera", default="camera", help="camera file (params/sensors/)")
+    ap.add_argument("--model", help="the detector's ONNX file (default: the shipped marks.onnx)")
+    ap.add_argument("--out", type=Path, help="write the run's record (JSON) here on exit")
+    args = ap.parse_args(argv)
+    try:
+        vehicle, camera, scene = load_vehicle(args.vehicle), load_camera(args.camera), load_scene(args.scene)
+        if vehicle.get("manipulator") is None or scene.get("board") is None:
+            raise ValueError(f"vision needs a vehicle with a manipulator and a scene with a board "
+                             f"({vehicle.name}, {scene.name})")
+        session = bus.open_session(connect=[args.bus])
+    except (ParamError, ValueError, OSError, bus.BusError) as exc:
+        print(f"ground.vision: error: {exc}", file=__import__("sys").stderr)
+        return 2
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    service = VisionService(session, vehicle, camera, scene.board, args.model)
+    if service.pipeline.detector is None:
+        print(f"ground.vision: {service.pipeline.model_error}: every target says no_model", flush=True)
+    alive = session.liveliness().declare_token(bus.key_expr(vehicle.name, "vision/alive"))
+    try:
+        service.run(stop)
+    finally:
+        alive.undeclare()
+        service.close()
+        session.close()
+        if args.out is not None:
+            args.out.write_text(json.dumps(service.summary(), indent=1))
+    return 0
