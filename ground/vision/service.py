@@ -19,7 +19,8 @@ nearest where the tool's axis meets the board, :func:`tool_hint`: the mark the v
 on, not a neighbour nearer the image's centre) and publishes ``vision/target`` v1
 with the frame's seq and exposure instant; ``t_ns`` is the exposure instant plus the
 processing time (frame received to target sent).  No frame for ``silence_s`` (wall): a
-NO_FRAMES target every ``silence_s``, so that the ground tells a dead camera from a slow one.
+NO_FRAMES target every ``silence_s``, so that the ground tells a dead camera from a slow one
+(the track is kept for the next frame, whose tracker checks and gate judge it).
 SIGTERM and Ctrl-C end it cleanly; ``--out`` then gets the run's record (counts, latency,
 rate, and each frame's result: the summary's vision figures).
 """
@@ -171,7 +172,9 @@ class VisionService:
                 frame, received = self._inbox.get(timeout=silence_s)
             except queue.Empty:
                 if time.monotonic() - last >= silence_s:
-                    res = self.pipeline.silence(0, 0)
+                    # the track is kept: after a pause (a lockstep world's wall-clock gap between two frames)
+                    # the tracker's own checks and the gate judge the next view; the ground, the staleness
+                    res = VisionResult(wire.NO_FRAMES, 0, 0, message="no camera frame", track_id=self.pipeline.track_id)
                     self._pub.put(res.encode(0))
                     last = time.monotonic()
                 continue
