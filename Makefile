@@ -51,7 +51,7 @@ bench: $(STAMP)
 
 # the full-length chapter-4 and chapter-5 experiments, each with its summary (run folders under runs/)
 experiments: $(STAMP)
-	@for s in circle tunnel pickup drill-guided contact-force drill screw; do \
+	@for s in circle tunnel pickup drill-guided contact-force drill screw drill-vision; do \
 	  echo "== $$s"; $(PY) -m ground sitl --scenario $$s --seed $(SEED) || exit 1; done
 	@echo "== chapter 5 by hand: a hole on mark_2 through the endpoint, in real time (needs a machine that keeps up)"
 	$(PY) -m pytest -q tests/experiments/chapter5_by_hand.py

@@ -234,7 +234,7 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
         vision = getattr(exp, "vision", False)       # drill-vision: the camera's frames, the vision process
         if vision:
             sitl_args += ["--camera", "camera", "--camera-rate", str(exp.notes["camera_rate_hz"]),
-                          "--mark-spread", str(exp.notes["mark_spread_m"])]
+                          "--mark-spread", str(exp.notes["mark_spread_m"]), "--recorders", "logger", "vision"]
         if gui:
             sitl_args.append("--gui")
         if realtime > 0:

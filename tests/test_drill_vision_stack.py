@@ -31,6 +31,6 @@ def test_one_hole_aimed_by_the_camera_on_the_true_mark(tmp_path):
     assert mark["vision_error_mm"] is not None and mark["vision_error_mm"] <= 1.0, mark
     assert s["force_error_rms_pct"] is not None and s["force_error_rms_pct"] <= 5.0, s
     assert s["contacts"] == 0
-    assert v["detections"] >= 1 and v["ok_frames"] >= 10 and v["answer_timeouts"] == 0, v
+    assert v["detections"] >= 1 and v["ok_frames"] >= 10 and v["answer_timeouts"] == 0, v   # up before the world
     assert v["frames"] == v["frames_rendered"], v               # every rendered frame reached the process
     assert (tmp_path / "vision.json").is_file()

@@ -67,7 +67,7 @@ def test_frames_in_targets_out_and_a_clean_stop(tmp_path, stop_signal):
                                         lambda s: got.put(wire.decode_target(bytes(s.payload))))
         proc = _start(endpoint, tmp_path / "vision.json")
         try:
-            wait_until(lambda: list(client.liveliness().get(bus.key_expr(VEHICLE, "vision/alive"), timeout=0.2)),
+            wait_until(lambda: list(client.liveliness().get(bus.key_expr(VEHICLE, f"{bus.RECORDER_READY}/vision"), timeout=0.2)),
                        30.0, what="the vision process's liveliness token")
             pub = {t: bus.declare_publisher(client, VEHICLE, t)
                    for t in (bus.CAMERA_FRAME, bus.MOCAP_POSE, topics.WORK.topic)}

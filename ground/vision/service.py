@@ -21,8 +21,10 @@ with the frame's seq and exposure instant; ``t_ns`` is the exposure instant plus
 processing time (frame received to target sent).  No frame for ``silence_s`` (wall): a
 NO_FRAMES target every ``silence_s``, so that the ground tells a dead camera from a slow one
 (the track is kept for the next frame, whose tracker checks and gate judge it).
-SIGTERM and Ctrl-C end it cleanly; ``--out`` then gets the run's record (counts, latency,
-rate, and each frame's result: the summary's vision figures).
+Its liveliness token ``recorder/vision`` says it listens (SITL waits for it before its first step,
+as for the logger's).  SIGTERM and Ctrl-C end it cleanly; ``--out`` then gets the run's record (counts; latency, frame
+received to target sent, wall; compute, pose found to target sent, and the rate it allows,
+``fps``; each frame's result: the summary's vision figures).
 """
 from __future__ import annotations
 
@@ -51,12 +53,13 @@ from .calibration import Calibration
 from .pipeline import VisionPipeline, VisionResult
 
 MAX_POSE_GAP_NS = 50_000_000    # a pose this far from the exposure (no sample around it) is not used
-POSE_WAIT_S = 0.05              # wall s a frame waits for the mocap sample after its exposure
+POSE_WAIT_S = 0.01              # wall s a frame waits for a mocap sample after its exposure (120 Hz: 8 ms)
 SILENCE_S = 2.0
 
 
 class PoseHistory:
-    """The last second of mocap poses, interpolated to an instant (position linear, quaternion nlerp)."""
+    """The last two seconds of mocap poses at an instant: interpolated between samples (position linear,
+    quaternion nlerp), extrapolated past the newest at its velocity (attitude held), up to MAX_POSE_GAP_NS."""
 
     def __init__(self, keep: int = 240):
         self._t: deque[int] = deque(maxlen=keep)
@@ -89,6 +92,9 @@ class PoseHistory:
         j = min(i, len(ts) - 1)
         if abs(ts[j] - t_ns) > MAX_POSE_GAP_NS:
             return None
+        if j > 0 and t_ns > ts[j]:      # after the newest sample: its position carried on at the last velocity
+            velocity = (poses[j][0] - poses[j - 1][0]) / max(ts[j] - ts[j - 1], 1)
+            return rot_from_quat(poses[j][1]), poses[j][0] + velocity * (t_ns - ts[j])
         return rot_from_quat(poses[j][1]), poses[j][0]
 
 
@@ -131,7 +137,7 @@ class VisionService:
                       session.declare_subscriber(bus.key_expr(name, topics.WORK.topic), self._on_work)]
         self.records: list[dict] = []
         self.latency_ms: list[float] = []
-        self._t_first = self._t_last = None
+        self.compute_ms: list[float] = []
 
     # ------------------------------------------------------------------ inputs (Zenoh's threads)
     def _on_frame(self, sample) -> None:
@@ -183,6 +189,7 @@ class VisionService:
 
     def process(self, frame: wire.CameraFrame, received: float) -> None:
         self.poses.wait_past(frame.t_exposure_ns, POSE_WAIT_S)
+        started = time.perf_counter()
         body = self.poses.at(frame.t_exposure_ns)
         if body is None or self.manipulator is None:
             why = "no mocap pose at the exposure" if body is None else "no manipulator angle (ground/work)"
@@ -195,9 +202,7 @@ class VisionService:
         latency = time.perf_counter() - received
         self._pub.put(res.encode(frame.t_exposure_ns + round(latency * 1e9)))
         self.latency_ms.append(latency * 1e3)
-        now = time.perf_counter()
-        self._t_first = self._t_first or now
-        self._t_last = now
+        self.compute_ms.append((time.perf_counter() - started) * 1e3)
         self.records.append({"seq": frame.seq, "t_exposure_ns": frame.t_exposure_ns, "status": res.status,
                              "track_id": res.track_id, "detected": res.detected, "quality": res.quality,
                              "target": None if res.target is None else [float(x) for x in res.target],
@@ -206,14 +211,14 @@ class VisionService:
 
     def summary(self) -> dict:
         c = self.pipeline.counts
-        lat = np.asarray(self.latency_ms)
-        span = (self._t_last - self._t_first) if self._t_first is not None else 0.0
+        lat, compute = np.asarray(self.latency_ms), np.asarray(self.compute_ms)
         return {"frames": c["frames"], "detections": c["detections"], "track_losses": c["track_losses"],
                 "bad_frames": c["bad_frames"], "dropped": self.dropped, "refused": dict(self.frames.refused),
                 "refused_work": self.refused_work, "ok": sum(r["status"] == wire.OK for r in self.records),
                 "latency_ms_median": float(np.median(lat)) if lat.size else None,
                 "latency_ms_p95": float(np.percentile(lat, 95)) if lat.size else None,
-                "fps": (len(lat) - 1) / span if span > 0 else None, "records": self.records}
+                "compute_ms_median": float(np.median(compute)) if compute.size else None,
+                "fps": 1e3 / float(np.median(compute)) if compute.size else None, "records": self.records}
 
     def close(self) -> None:
         for s in self._subs:
@@ -249,7 +254,8 @@ def main(argv: list[str] | None = None) -> int:
     service = VisionService(session, vehicle, camera, scene.board, args.model)
     if service.pipeline.detector is None:
         print(f"ground.vision: {service.pipeline.model_error}: every target says no_model", flush=True)
-    alive = session.liveliness().declare_token(bus.key_expr(vehicle.name, "vision/alive"))
+    # "I listen" after the subscriptions: a world started with --recorders vision waits for it
+    alive = session.liveliness().declare_token(bus.key_expr(vehicle.name, f"{bus.RECORDER_READY}/vision"))
     try:
         service.run(stop)
     finally:

@@ -9,8 +9,8 @@ process's record, ground/vision/service.py: each frame's status, target, track; 
   the touch (the mean of the OK targets of the TOUCH_WINDOW s before it) from the true mark, in
   the face's plane; ``vision_samples`` behind that mean;
 * ``detections``, ``track_losses``, ``frames``, ``ok_frames``, ``vision_latency_ms`` (median,
-  frame received to target sent, wall), ``vision_latency_p95_ms``, ``vision_fps`` (frames the
-  process handled a wall second while frames came), ``render_ms`` (the world's median),
+  frame received to target sent, wall), ``vision_latency_p95_ms``, ``vision_fps`` (frames a second the
+  pipeline can run: 1 s over its median compute time a frame), ``render_ms`` (the world's median),
   ``answer_timeouts`` (frames the vision process did not answer within the world's wait).
 """
 from __future__ import annotations

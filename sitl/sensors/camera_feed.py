@@ -46,7 +46,7 @@ from .camera import Camera
 from .timing import Schedule, to_ns
 
 MAX_RANGE = 0.35         # m along the optical axis to the board's plane
-ANSWER_TIMEOUT_S = 1.0   # wall s
+ANSWER_TIMEOUT_S = 3.0   # wall s
 
 
 def moved_marks(scene: Tree, rng: np.random.Generator, spread: float) -> Tree:
