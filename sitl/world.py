@@ -67,7 +67,7 @@ from .pty import PtyPoller
 from .rig.stage import RigStage
 from .scene import Scene, build_scene
 from .sensors import Ahrs, Mocap, Truth
-from .sensors.camera_feed import CameraFeed
+from .sensors.camera_feed import camera_feed
 from .sensors.timing import NEVER
 from .work_cell import WorkCell, carries_tool
 
@@ -188,10 +188,7 @@ class World:
         self._pub_truth = bus.declare_publisher(self.session, name, bus.SIM_TRUTH)
         self._pub_wrench = (bus.declare_publisher(self.session, name, bus.BOARD_WRENCH)
                             if self.work is not None else None)
-        self.camera = None
-        if cfg.camera is not None and self.scene is not None and self.scene.board is not None:
-            self.camera = CameraFeed(cfg.camera, v, cfg.scene, rng[6], self.session, cfg.camera_rate, cfg.lockstep)
-            self._closers.append(self.camera.close)
+        self.camera = camera_feed(cfg, self.scene is not None, rng[6], self.session, self._closers)
 
         if cfg.lockstep:
             self.server = LockstepServer(cfg.lockstep_bind, timeout_s=cfg.lockstep_timeout_s)

@@ -137,4 +137,5 @@ def fig_5_9(log, truth, exp, sitl, path: Path) -> Path:
     return _save(fig, path)
 
 
-FIGURES = {"contact-force": (fig_5_4,), "drill": (fig_5_7, fig_5_8, fig_5_9), "screw": (fig_5_7, fig_5_8, fig_5_9)}
+FIGURES = {"contact-force": (fig_5_4,), "drill": (fig_5_7, fig_5_8, fig_5_9), "screw": (fig_5_7, fig_5_8, fig_5_9),
+           "drill-vision": (fig_5_7, fig_5_8, fig_5_9)}

@@ -49,6 +49,15 @@ MAX_RANGE = 0.35         # m along the optical axis to the board's plane
 ANSWER_TIMEOUT_S = 3.0   # wall s
 
 
+def camera_feed(cfg, built_scene: bool, rng: np.random.Generator, session, closers: list) -> "CameraFeed | None":
+    """The world's camera (a WorldConfig with ``camera``, a built scene with a board), its closer added; else None."""
+    if cfg.camera is None or not built_scene or cfg.scene.get("board") is None:
+        return None
+    feed = CameraFeed(cfg.camera, cfg.vehicle, cfg.scene, rng, session, cfg.camera_rate, cfg.lockstep)
+    closers.append(feed.close)
+    return feed
+
+
 def moved_marks(scene: Tree, rng: np.random.Generator, spread: float) -> Tree:
     """The scene with each board mark moved by a uniform draw in [-spread, spread] m along u and v."""
     board = scene.board
