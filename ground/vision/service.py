@@ -55,6 +55,7 @@ from .pipeline import VisionPipeline, VisionResult
 MAX_POSE_GAP_NS = 50_000_000    # a pose this far from the exposure (no sample around it) is not used
 POSE_WAIT_S = 0.01              # wall s a frame waits for a mocap sample after its exposure (120 Hz: 8 ms)
 SILENCE_S = 2.0
+MAX_RECORDS = 20_000            # frames kept in the record (an hour at 5 Hz); the counts go on
 
 
 class PoseHistory:
@@ -203,11 +204,12 @@ class VisionService:
         self._pub.put(res.encode(frame.t_exposure_ns + round(latency * 1e9)))
         self.latency_ms.append(latency * 1e3)
         self.compute_ms.append((time.perf_counter() - started) * 1e3)
-        self.records.append({"seq": frame.seq, "t_exposure_ns": frame.t_exposure_ns, "status": res.status,
-                             "track_id": res.track_id, "detected": res.detected, "quality": res.quality,
-                             "target": None if res.target is None else [float(x) for x in res.target],
-                             "sigma_m": None if res.covariance is None else float(np.sqrt(np.trace(res.covariance))),
-                             "message": res.message})
+        if len(self.records) < MAX_RECORDS:
+            self.records.append({"seq": frame.seq, "t_exposure_ns": frame.t_exposure_ns, "status": res.status,
+                                 "track_id": res.track_id, "detected": res.detected, "quality": res.quality,
+                                 "target": None if res.target is None else [float(x) for x in res.target],
+                                 "sigma_m": None if res.covariance is None
+                                 else float(np.sqrt(np.trace(res.covariance))), "message": res.message})
 
     def summary(self) -> dict:
         c = self.pipeline.counts
