@@ -352,8 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--url", default=DEFAULT_URL, help=f"MAVLink link to the vehicle (default {DEFAULT_URL})")
         return p
 
-    scen = ["hover", "circle", "tunnel", "pickup", "drill-guided", "contact-force", "drill", "screw", "spiral", "idle",
-            "rig-damping", "rig-compensation", "rig-teleop", "rig-motor-failure", "rig-hover", "rig-step"]
+    scen = ["hover", "circle", "tunnel", "pickup", "drill-guided", "contact-force", "drill", "screw", "drill-vision",
+            "spiral", "idle", "rig-damping", "rig-compensation", "rig-teleop", "rig-motor-failure", "rig-hover", "rig-step"]
     p = add("sitl", cmd_sitl, "start the world, firmware and ground together and fly a scenario")
     p.add_argument("--scenario", default="circle", choices=scen)
     p.add_argument("--vehicle", help="vehicle file or name (params/vehicles/): hquad, vt3, vt6, ...; default: the "

@@ -13,11 +13,12 @@ from params.camera_schema import load_camera
 from sitl.vision_data import CLASSES, views
 
 #: issue 12's aim: recall >= 0.98 at precision >= 0.98 for each class.  NOT met by the shipped model: on marks.json's
-#: 300-frame held-out set it reaches precision 0.70 / 0.69, recall 0.81 / 0.85, AP@0.5 0.77 / 0.82 (region / cross;
-#: the previous model scored 0.53 / 0.63 / mAP 0.48 on that same set).  The figures below are regression guards a
-#: little under what it reaches (docs/vision.md: why, and what is left), not the aim.
-HELDOUT_MIN = {"precision": 0.66, "recall": 0.77, "ap50": 0.73}
-MIN_PRECISION, MIN_RECALL, MIN_AP = 0.72, 0.78, 0.80
+#: 300-frame held-out set it reaches precision 0.85 / 0.83, recall 0.90 / 0.92, AP@0.5 0.95 / 0.94 (region / cross;
+#: the model before its 40-epoch fine-tune scored 0.70 / 0.69, 0.81 / 0.85, 0.77 / 0.82 on that same set).  The
+#: figures below are regression guards a little under what it reaches (docs/vision.md: why, and what is left), not
+#: the aim.
+HELDOUT_MIN = {"precision": 0.80, "recall": 0.87, "ap50": 0.92}
+MIN_PRECISION, MIN_RECALL, MIN_AP = 0.86, 0.89, 0.93
 #: the training set's lighting is "train", the threshold's "train" (another seed), marks.json's held-out
 #: set's "heldout" (dim, bright, grazing light): this one is lit "glossy" (flat overhead light, varnish)
 FRAMES, SEED, LIGHTING = 40, 90_001, "glossy"

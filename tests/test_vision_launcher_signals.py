@@ -40,7 +40,8 @@ def test_stopping_the_launcher_stops_the_vision_process_too(tmp_path, how):
             return found if len(found) == 5 and (out / "sitl-devices.json").exists() else None
         kids = wait_until(five_programs, 90.0, 0.2, "world, logger, firmware, vision, ground")
         assert any("ground.vision" in _cmdline(k) for k in kids), [_cmdline(k) for k in kids]
-        wait_until(lambda: (out / "vision.log").exists(), 30.0, 0.2, "the vision process's log")
+        wait_until(lambda: (out / "vision.log").exists() and "listening" in (out / "vision.log").read_text(),
+                   60.0, 0.2, "the vision process listening")
         if how == "sigterm":
             os.kill(proc.pid, signal.SIGTERM)              # the launcher only, as systemd's stop
         else:

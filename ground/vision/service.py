@@ -31,6 +31,7 @@ from __future__ import annotations
 import json
 import queue
 import signal
+import sys
 import threading
 import time
 from bisect import bisect_left
@@ -241,6 +242,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--model", help="the detector's ONNX file (default: the shipped marks.onnx)")
     ap.add_argument("--out", type=Path, help="write the run's record (JSON) here on exit")
     args = ap.parse_args(argv)
+    stop = threading.Event()        # from here on a SIGTERM or Ctrl-C ends the run with its record written
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
     try:
         vehicle, camera, scene = load_vehicle(args.vehicle), load_camera(args.camera), load_scene(args.scene)
         if vehicle.get("manipulator") is None or scene.get("board") is None:
@@ -248,16 +252,14 @@ def main(argv: list[str] | None = None) -> int:
                              f"({vehicle.name}, {scene.name})")
         session = bus.open_session(connect=[args.bus])
     except (ParamError, ValueError, OSError, bus.BusError) as exc:
-        print(f"ground.vision: error: {exc}", file=__import__("sys").stderr)
+        print(f"ground.vision: error: {exc}", file=sys.stderr)
         return 2
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
     service = VisionService(session, vehicle, camera, scene.board, args.model)
     if service.pipeline.detector is None:
         print(f"ground.vision: {service.pipeline.model_error}: every target says no_model", flush=True)
     # "I listen" after the subscriptions: a world started with --recorders vision waits for it
     alive = session.liveliness().declare_token(bus.key_expr(vehicle.name, f"{bus.RECORDER_READY}/vision"))
+    print(f"ground.vision: listening on {bus.key_expr(vehicle.name, bus.CAMERA_FRAME)}", flush=True)
     try:
         service.run(stop)
     finally:
