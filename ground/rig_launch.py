@@ -29,7 +29,7 @@ from .launcher import Run, default_run_dir, free_port, prepare_run_dir, radio_si
 from .scenarios import build
 
 RIG, REGION = "iiwa14", "iiwa14"
-RIG_OUTPUTS = ("rig.json", "rig-truth.npz")
+RIG_OUTPUTS = ("rig.json", "rig-truth.npz", "rig-passivity.npz")
 END_MARGIN_S = 0.1     # the world runs this much longer than the scenario: the rig program starts a tick late
 
 
@@ -72,6 +72,7 @@ def launch_rig(scenario: str, seed: int = 1, duration: float | None = None, out:
                              "--duration", str(sc.duration)])
         run.start("rig", ["-m", "ground.rig", "--scenario", scenario, "--vehicle", vehicle, "--rig", RIG,
                           "--region", REGION, "--bus", bus_ep, *lock, "--status", str(out / "rig.json"),
+                          "--passivity", str(out / "rig-passivity.npz"),
                           *(["--gains", str(gains)] if gains else [])])
         sim = run.procs["sitl"]
         last = time.monotonic()

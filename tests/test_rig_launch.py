@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from pyulog import ULog
 
@@ -43,6 +44,16 @@ def test_rig_hover_flies_the_quad_on_the_arm_with_a_small_residual_force(tmp_pat
     assert s["region_excursion_m"] == 0.0
     assert any("arm accepted" in t for t in texts)
     assert (tmp_path / "rig-hover" / "fig_3_6.png").stat().st_size > 5000
+    _passivity_recorded(tmp_path / "rig-hover", 4.0)
+
+
+def _passivity_recorded(out, duration: float) -> None:
+    """The rig program's record of 3.3: a sample every cycle, V >= 0 (a quadratic form in the spring's
+    wrench), and the figure drawn from it."""
+    a = np.load(out / "rig-passivity.npz")
+    assert len(a["t"]) > 0.8 * duration * 400 and np.all(np.diff(a["t"]) > 0)
+    assert np.all(a["storage"] >= 0.0) and np.all(np.isfinite(a["storage_rate"])) and np.all(a["dissipation"] >= 0.0)
+    assert (out / "fig_3_storage.png").stat().st_size > 5000
 
 
 def test_rig_motor_failure_trips_the_safety_module_and_the_firmware_cuts_its_motors(tmp_path):

@@ -137,7 +137,8 @@ def fig_3_storage(path: Path, a: dict) -> Path:
 
 def save_all(out: Path, scenario: str, a: dict, region, stop_t: float | None) -> list[Path]:
     """The figures of one scenario's run into ``out`` (the storage function's when ``a`` has the controller's
-    ``storage``: the one-process harness's runs; a launched run's truth has none)."""
+    ``storage``: the one-process harness's runs; a launched run's comes from the rig program's record,
+    ground/rig/run_summary.save_rig_figures)."""
     out = Path(out)
     paths = [fig_3_storage(out / "fig_3_storage.png", a)] if "storage" in a else []
     if scenario in ("rig-damping", "rig-compensation", "rig-hover", "rig-step"):

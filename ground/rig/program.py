@@ -33,6 +33,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from params import ParamError, bus, load_vehicle
 from params.lockstep_client import LockstepClient, LockstepError, SimulationEnded
 from params.quad_gains_schema import load_quad_gains
@@ -64,6 +66,7 @@ class RigProgram:
         self.t_start: float | None = None
         self.setpoint = None
         self.cycles = 0
+        self.passivity: list[tuple[float, float, float, float]] = []   # (t, V, V_dot, D) of 3.3, each cycle
 
     def cycle(self, now: float) -> None:
         """One controller cycle at ``now`` (s, bus clock); RigError if the rig may not start."""
@@ -81,7 +84,8 @@ class RigProgram:
         t = now - self.t_start
         if ctl.mode == HOLD and t >= self.scenario.engage_at:
             ctl.engage()
-        ctl.step(self.setpoint(t))
+        status = ctl.step(self.setpoint(t))
+        self.passivity.append((t, status.storage, status.storage_rate, status.dissipation))
         self.cycles += 1
 
     def report(self) -> dict:
@@ -90,6 +94,12 @@ class RigProgram:
                 "started_at_s": self.t_start, "cycles": self.cycles,
                 "arm_states": arm.received, "arm_states_refused": arm.refused, "commands_sent": arm.sent,
                 "kills_sent": arm.kills_sent}
+
+    def save_passivity(self, path: Path) -> None:
+        """The storage function of 3.3 each cycle since the start (t from the start, V, V_dot, D) as .npz:
+        what fig_3_storage draws (ground/rig/figures.py)."""
+        a = np.array(self.passivity, dtype=float).reshape(-1, 4)
+        np.savez(path, t=a[:, 0], storage=a[:, 1], storage_rate=a[:, 2], dissipation=a[:, 3])
 
     def close(self) -> None:
         """Leave the arm at rest (a real arm's own time-out would brake it too)."""
@@ -147,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, help="real time: run this long (default: the scenario's)")
     ap.add_argument("--start-timeout", type=float, default=2.0, help="s to wait for the first arm state")
     ap.add_argument("--status", type=Path, help="write the run's report (JSON) here on exit")
+    ap.add_argument("--passivity", type=Path, help="write the storage function of 3.3, each cycle, here on exit (.npz)")
     args = ap.parse_args(argv)
     signal.signal(signal.SIGTERM, _terminate)
     try:
@@ -185,5 +196,7 @@ def main(argv: list[str] | None = None) -> int:
                   file=sys.stderr)
             if args.status is not None:
                 args.status.write_text(json.dumps(report, indent=2) + "\n")
+            if args.passivity is not None:
+                program.save_passivity(args.passivity)
         session.close()
     return code

@@ -110,4 +110,7 @@ def save_rig_figures(out: Path, sc: RigScenario, region) -> list[Path]:
     truth = _truth(out, t0)
     a = {**truth, "setpoint_z": _setpoints(sc, truth)[:, 2]}
     kills = world["rig"]["kills"]
-    return figures.save_all(out, sc.name, a, region, kills[0]["t"] - t0 if kills else None)
+    paths = figures.save_all(out, sc.name, a, region, kills[0]["t"] - t0 if kills else None)
+    if (out / "rig-passivity.npz").is_file():        # the rig program's own record of 3.3
+        paths.append(figures.fig_3_storage(out / "fig_3_storage.png", dict(np.load(out / "rig-passivity.npz"))))
+    return paths
