@@ -1,6 +1,7 @@
-"""`make hil` for a few seconds: the firmware runs in real time against SITL and the tap on its servo line
-sees its 300 Hz loop (the 60 s figures are in `make bench`, tools/bench_hil.py).  The bench variant
-runs the firmware as a companion computer would, on the far ends of three null-modem "cables"."""
+"""`make hil` for a few seconds, in its bench variant: the firmware runs in real time against SITL, as a
+companion computer would, on the far ends of three null-modem "cables", and the tap on its servo line
+sees its 300 Hz loop (the 60 s figures are in `make bench`, tools/bench_hil.py; the direct variant,
+SITL's own ptys, is tests/experiments/hil_direct.py in `make experiments`)."""
 from __future__ import annotations
 
 import json
@@ -37,10 +38,6 @@ def _check(figures):
                 "hil_firmware_overruns", "hil_fc_bytes", "hil_position_rms_m"):
         assert figures[key] is not None, key
     assert figures["hil_fc_bytes"] > 0.5 * 12_000 * DURATION      # the AHRS stream at 300 Hz x 40 B
-
-
-def test_hil_reports_the_loop_seen_on_the_servo_line(tmp_path):
-    _check(_hil(tmp_path))
 
 
 class NullModem:

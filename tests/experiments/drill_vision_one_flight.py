@@ -1,5 +1,7 @@
-"""drill-vision flown end to end in SITL, one flight (the short version of `make experiments`' three):
-world with its camera, firmware, ground, logger and the ground vision process as processes, lockstep.
+"""drill-vision flown end to end in SITL, one flight with its figures checked (`make experiments`, beside
+the three flights of `make sitl SCENARIO=drill-vision`; 71 s on a quiet machine, out of `make test`,
+whose drill-vision run is tests/test_vision_launcher_signals.py's): world with its camera, firmware,
+ground, logger and the ground vision process as processes, lockstep.
 
 The mark is where the world drew it (seed 1: mark_1 4.1 mm from the scene file's place, all the
 ground knows), and the hole must land on the true mark: the vision estimate at the touch within
