@@ -151,6 +151,21 @@ class Run:
         tmp.replace(self.out / "pids.json")
         return p
 
+    def fly(self, label: str, wall0: float, quiet: bool, programs: tuple[str, ...]) -> None:
+        """Wait for the world (``sitl``) to end its run, saying every 2 s that it runs unless ``quiet``;
+        then give each of ``programs`` 10 s to end by itself."""
+        sim, last = self.procs["sitl"], time.monotonic()
+        while sim.poll() is None:
+            time.sleep(0.2)
+            if not quiet and time.monotonic() - last > 2.0:
+                last = time.monotonic()
+                print(f"  {label}: running ({time.perf_counter() - wall0:.0f} s wall)", flush=True)
+        for name in programs:
+            try:
+                self.procs[name].wait(10.0)
+            except subprocess.TimeoutExpired:
+                pass
+
     def wait_file(self, path: Path, timeout: float, watch: str) -> dict:
         deadline = time.monotonic() + timeout
         while not path.exists():
@@ -258,18 +273,7 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
         run.start("ground", ["-m", ground_program(vehicle), "--vehicle", vehicle, "--scenario", scenario,
                              "--radio", dev["radio-ground"], "--bus", bus_ep, *lock, *ground_signing, *gains_args,
                              *(["--duration", str(duration)] if duration is not None else [])])
-        sim = run.procs["sitl"]
-        last = time.monotonic()
-        while sim.poll() is None:
-            time.sleep(0.2)
-            if not quiet and time.monotonic() - last > 2.0:
-                last = time.monotonic()
-                print(f"  {scenario}: running ({time.perf_counter() - wall0:.0f} s wall)", flush=True)
-        for name in ("firmware", "ground")[0 if firmware else 1:]:
-            try:
-                run.procs[name].wait(10.0)
-            except subprocess.TimeoutExpired:
-                pass
+        run.fly(scenario, wall0, quiet, ("firmware", "ground")[0 if firmware else 1:])
         time.sleep(0.3)   # the logger drains what is still in flight
         exit_codes = {name: p.poll() for name, p in run.procs.items()}
     finally:

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import time
 from pathlib import Path
 
@@ -74,18 +73,7 @@ def launch_rig(scenario: str, seed: int = 1, duration: float | None = None, out:
                           "--region", REGION, "--bus", bus_ep, *lock, "--status", str(out / "rig.json"),
                           "--passivity", str(out / "rig-passivity.npz"),
                           *(["--gains", str(gains)] if gains else [])])
-        sim = run.procs["sitl"]
-        last = time.monotonic()
-        while sim.poll() is None:
-            time.sleep(0.2)
-            if not quiet and time.monotonic() - last > 2.0:
-                last = time.monotonic()
-                print(f"  {scenario}: running ({time.perf_counter() - wall0:.0f} s wall)", flush=True)
-        for name in ("firmware", "ground", "rig"):
-            try:
-                run.procs[name].wait(10.0)
-            except subprocess.TimeoutExpired:
-                pass
+        run.fly(scenario, wall0, quiet, ("firmware", "ground", "rig"))
         time.sleep(0.3)   # the logger drains what is still in flight
     finally:
         run.stop()

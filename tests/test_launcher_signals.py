@@ -46,6 +46,26 @@ def alive(pid: int) -> bool:
     return state != "Z"
 
 
+def stop_as_a_user(proc: subprocess.Popen, how: str, kids: set[int], timeout: float) -> None:
+    """SIGTERM to the launcher only (systemd's stop) or SIGINT to its whole group (a terminal's Ctrl-C);
+    it exits 130 within ``timeout`` and every one of ``kids`` has ended 15 s later."""
+    if how == "sigterm":
+        os.kill(proc.pid, signal.SIGTERM)
+    else:
+        os.killpg(proc.pid, signal.SIGINT)
+    assert proc.wait(timeout) == 130
+    wait_until(lambda: not any(alive(k) for k in kids), 15.0, 0.1, "every program of the run stopped")
+
+
+def clean_up(proc: subprocess.Popen, kids: set[int]) -> None:
+    """What a failed test leaves: the launcher's group stopped, any program still alive killed."""
+    if proc.poll() is None:
+        stop_group(proc)
+    for k in kids:
+        if alive(k):
+            os.kill(k, signal.SIGKILL)
+
+
 def idle(out: Path, gcs: int, api: int, duration: float = 150.0) -> list[str]:
     return [sys.executable, "-m", "ground", "sitl", "--scenario", "idle", "--realtime", "1",
             "--duration", str(duration), "--out", str(out), "--gcs-ports", f"{gcs},{api}"]

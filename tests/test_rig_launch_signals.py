@@ -5,16 +5,14 @@ interrupted."""
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from tests.netutil import stop_group, wait_until
-from tests.test_launcher_signals import alive, children_of
+from tests.netutil import wait_until
+from tests.test_launcher_signals import children_of, clean_up, stop_as_a_user
 
 pytestmark = pytest.mark.timeout(240)
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,17 +35,8 @@ def test_a_rig_run_stops_every_program(tmp_path, how):
         # flying: the logger has recorded a second or so of the bus (a world still starting up is no run to stop)
         wait_until(lambda: (out / "log.ulg").exists() and (out / "log.ulg").stat().st_size > FLYING_LOG_BYTES,
                    120.0, 0.1, "the run flying")
-        if how == "sigterm":
-            os.kill(proc.pid, signal.SIGTERM)              # the launcher only, as systemd's stop
-        else:
-            os.killpg(proc.pid, signal.SIGINT)             # the terminal's Ctrl-C: the whole group
-        assert proc.wait(30) == 130
-        wait_until(lambda: not any(alive(k) for k in kids), 15.0, 0.1, "every program of the run stopped")
+        stop_as_a_user(proc, how, kids, 30)
         assert json.loads((out / "sitl.json").read_text())["exit"] == "interrupted"
         assert "Traceback" not in (out / "rig.log").read_text()          # the second signal met a program stopping
     finally:
-        if proc.poll() is None:
-            stop_group(proc)
-        for k in kids:
-            if alive(k):
-                os.kill(k, signal.SIGKILL)
+        clean_up(proc, kids)

@@ -4,16 +4,14 @@ with the world, firmware, ground and logger -- and the vision process writes its
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from tests.netutil import stop_group, wait_until
-from tests.test_launcher_signals import alive, children_of
+from tests.netutil import wait_until
+from tests.test_launcher_signals import children_of, clean_up, stop_as_a_user
 
 pytestmark = pytest.mark.timeout(240)
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,17 +40,8 @@ def test_stopping_the_launcher_stops_the_vision_process_too(tmp_path, how):
         assert any("ground.vision" in _cmdline(k) for k in kids), [_cmdline(k) for k in kids]
         wait_until(lambda: (out / "vision.log").exists() and "listening" in (out / "vision.log").read_text(),
                    60.0, 0.2, "the vision process listening")
-        if how == "sigterm":
-            os.kill(proc.pid, signal.SIGTERM)              # the launcher only, as systemd's stop
-        else:
-            os.killpg(proc.pid, signal.SIGINT)             # the terminal's Ctrl-C reaches the whole group
-        assert proc.wait(60) == 130
-        wait_until(lambda: not any(alive(k) for k in kids), 15.0, 0.1, "every program of the run stopped")
+        stop_as_a_user(proc, how, kids, 60)
         record = json.loads((out / "vision.json").read_text())
         assert record["frames"] >= 0 and "latency_ms_median" in record
     finally:
-        if proc.poll() is None:
-            stop_group(proc)
-        for k in kids:
-            if alive(k):
-                os.kill(k, signal.SIGKILL)
+        clean_up(proc, kids)
