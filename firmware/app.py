@@ -43,6 +43,7 @@ from .control.rotor_lag import RotorLagCompensation
 from .ground_link import GroundLink
 from .hal.notify import notify
 from .mavlink_codec import Signing
+from .notice import STAMPS_AFTER, STAMPS_EVERY_S, Tally
 from .outputs import ActuatorOutput
 from .params_store import LOOP_HZ, ParamStore, attitude_gains, attitude_variant
 from .setpoint import SetpointLimits
@@ -120,7 +121,8 @@ class Firmware:
         self._last_setpoint_seq = None
         self._params_version = store.version         # the ARC and the limits are the store's as of now
         self._percentiles, self._percentiles_due = (0.0, 0.0), 0.0
-        self._t_fault_said, self._faults_unsaid = -math.inf, 0
+        self._faults = Tally(every=1.0)
+        self._yaw_stamps = Tally(every=STAMPS_EVERY_S, after=STAMPS_AFTER)
         self.with_manipulator = with_manipulator
         self.manipulator = m.stow if (m := vehicle.get("manipulator")) is not None else 0.0
         self.spindle = SpindleGate()
@@ -232,11 +234,9 @@ class Firmware:
     def _fault(self, what: str, exc: Exception) -> None:
         """Count an error caught in the cycle; say it on the radio at most once a second (with the count)."""
         self.stats.errors += 1
-        self._faults_unsaid += 1
-        if self.now - self._t_fault_said >= 1.0:
-            self.link.statustext(f"{what} error ({self._faults_unsaid}x): {type(exc).__name__}: {exc}",
+        if n := self._faults.count(self.now):
+            self.link.statustext(f"{what} error ({n}x): {type(exc).__name__}: {exc}",
                                  severity=mavlink.MAV_SEVERITY_CRITICAL)
-            self._t_fault_said, self._faults_unsaid = self.now, 0
 
     def _read_inputs(self, now: float, fc: bytes, radio: bytes) -> None:
         """The flight controller's and the radio's bytes of this cycle; parameter changes."""
@@ -254,11 +254,16 @@ class Firmware:
         self._apply_params()
 
     def _relay_mocap_yaw(self, now: float, time_us: int, yaw: float | None) -> None:
-        """The motion-capture yaw relayed by the ground, captured at ``time_us`` (our clock), into the estimate."""
+        """The motion-capture yaw relayed by the ground, captured at ``time_us`` (our clock), into the estimate;
+        one whose stamp is older than 1 s or in the future (the ground's clock is not synchronised) is not
+        used, and a run of them is said on the radio."""
         if yaw is not None:
             age = ((round(now * 1e6) - time_us) & 0xFFFFFFFF) * 1e-6
             if age < 1.0:
                 self.estimate.mocap_yaw(now - age, yaw, now)
+            elif n := self._yaw_stamps.count(now):
+                self.link.statustext(f"mocap yaw stamp not believed ({n}x): yaw from the AHRS alone",
+                                     mavlink.MAV_SEVERITY_WARNING)
 
     def _update_mode(self, now: float, uplink_age: float, eta: np.ndarray, error_inf: float) -> Mode:
         """The commander's mode for this cycle (failsafes), its events said on the radio."""

@@ -10,7 +10,8 @@ sample in SI units or ``(None, reason)``.
 Times: ``time_us`` is the sample's time on the vehicle's clock (the ground converts with its
 TIMESYNC offset).  A stamp more than ``MAX_STAMP_AGE`` s old, or in the future (the ground
 has no offset yet), is not believed: the arrival time stands in for it (counted in
-``stamp_fallbacks``), which loses only the latency compensation.
+``stamp_fallbacks``), which loses only the latency compensation; a run of them is said on the
+radio ("uplink stamp not believed"), since the 6-DOF ARC is marginal without it.
 
 Between samples the firmware predicts to its own 300 Hz cycle:
 
@@ -30,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from firmware.notice import STAMPS_AFTER, STAMPS_EVERY_S, Tally
 from firmware.telemetry import mavlink
 
 POSITION_SCALE = 2e-4        # m
@@ -160,10 +162,9 @@ class VtUplink:
         self.limits = limits
         self.state: VtState | None = None
         self.reference: VtReference | None = None
-        self.stamp_fallbacks = 0
         self.last_rejection = ""
-        self._t_text = -math.inf
-        self._unsaid = 0
+        self._rejections = Tally(every=1.0)                   # at most one text a second at 120 Hz
+        self._stamps = Tally(every=STAMPS_EVERY_S, after=STAMPS_AFTER)
         link.on_message(mavlink.MAVLINK_MSG_ID_ARCFLIGHT_VT_STATE, self._on_state)
         link.on_message(mavlink.MAVLINK_MSG_ID_ARCFLIGHT_VT_REFERENCE, self._on_reference)
 
@@ -177,17 +178,22 @@ class VtUplink:
         if self._count(ref, self.reference, reason, stamp_ok, now):
             self.reference = ref
 
+    @property
+    def stamp_fallbacks(self) -> int:
+        """Samples whose stamp was not believed (their arrival time stood in)."""
+        return self._stamps.total
+
     def _count(self, new, old, reason: str, stamp_ok: bool, now: float) -> bool:
         """Count the sample in the link's counters; True if it is accepted."""
         c = self.link.counters
-        self.stamp_fallbacks += not stamp_ok
+        if not stamp_ok and (n := self._stamps.count(now)):
+            self.link.statustext(f"uplink stamp not believed ({n}x): latency not compensated",
+                                 mavlink.MAV_SEVERITY_WARNING)
         if new is None:
             c.setpoints_rejected += 1
             self.last_rejection = reason
-            self._unsaid += 1
-            if now - self._t_text >= 1.0:          # at most one text a second at 120 Hz
-                self.link.statustext(f"setpoint rejected ({self._unsaid}x): {reason}", mavlink.MAV_SEVERITY_WARNING)
-                self._t_text, self._unsaid = now, 0
+            if n := self._rejections.count(now):
+                self.link.statustext(f"setpoint rejected ({n}x): {reason}", mavlink.MAV_SEVERITY_WARNING)
             return False
         if old is not None:
             c.setpoints_lost += (new.seq - old.seq - 1) % 256

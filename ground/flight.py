@@ -38,6 +38,7 @@ from .control.pitch_filter import PitchFilter
 from .control.position_arc import PositionArc
 from .control.velocity_estimator import EstimatorParams, VelocityKalman
 from .experiments import ARM_AT
+from .bus_clock import BusClock
 from .gcs import GcsListen
 from .interactive import Interactive
 from .mocap_input import PoseInput
@@ -313,14 +314,20 @@ def run_lockstep(flight: GroundFlight, radio, address) -> int:
 
 
 def run_realtime(flight: GroundFlight, radio, duration: float) -> int:
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < duration:
-        now = time.monotonic() - t0
-        flight.link.feed(radio.read_available(), now)
-        pose = flight.take_mocap(None, timeout=2.5 / RATE_HZ, now=now)
-        if pose is None:
-            flight.late += 1
-        flight.cycle(time.monotonic() - t0, pose)
+    """The loop on the bus clock (ground/bus_clock.py), for ``duration`` s of this host's clock."""
+    clock = BusClock(flight.session, flight.v.name)
+    clock.start()
+    flight.link.clock = clock
+    try:
+        t_end = time.monotonic() + duration
+        while time.monotonic() < t_end:
+            flight.link.feed(radio.read_available(), clock.now())
+            pose = flight.take_mocap(None, timeout=2.5 / RATE_HZ, now=clock.now())
+            if pose is None:
+                flight.late += 1
+            flight.cycle(clock.now(), pose)
+    finally:
+        clock.close()
     return 0
 
 

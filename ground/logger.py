@@ -21,6 +21,7 @@ telemetry          firmware_telemetry   ``servo_us`` -> ``servo_pulse_s``; timin
 ground/work        ground_work          chapter 5's mode, per cycle of a work scenario (tip in {t}, F_d, z_d, ...)
 board/wrench       board_wrench         the board's F/T sensor (params/wrench_wire.py); t = the sample instant
 ground/events      ULog logging text    level info; t = the text's leading "<seconds> " (else the newest t seen)
+sim/clock          (not logged)         a real-time world's pacing anchor on the wall clock (params/clock_wire.py)
 =================  ===================  =======================================================================
 
 Two files: the log holds what follows from the seed (same seed, same bytes); the
@@ -246,6 +247,8 @@ class RunLogger:
         topic = key[len(self.prefix):] if key.startswith(self.prefix) else None
         if topic == EVENTS:
             self._receive_event(payload)
+            return
+        if topic == bus.SIM_CLOCK:      # a real-time world's pacing anchor: wall clock, not the run's record
             return
         index = self._index.get(topic)
         if index is None:

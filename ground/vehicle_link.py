@@ -44,6 +44,7 @@ GROUND_SYSID, GROUND_COMPID = 255, 190
 VEHICLE_SYSID = 1
 log = logging.getLogger("ground.radio")
 VEHICLE_LOST_S = 5.0
+TIMESYNC_WINDOW = 8          # TIMESYNC answers (1 Hz) whose least round trip gives the clock offset
 """No HEARTBEAT from the firmware (1 Hz) for this long: the vehicle is lost.  MAVLink's heartbeat
 protocol: on RF telemetry links a system is considered disconnected when four or five of its 1 Hz
 heartbeats are not received (one lost at random on a lossy radio is no loss of the vehicle)."""
@@ -113,8 +114,12 @@ class VehicleLink:
         self.view = VehicleView()
         self._seq = 0
         self._next_heartbeat = 0.0
-        self._timesync_sent: int | None = None     # ts1 of the request in flight, ns of our clock
-        self.clock_offset_s: float | None = None   # firmware clock minus ours, from TIMESYNC
+        self._timesync_sent: int | None = None     # ts1 of the request in flight, ns of the local clock
+        self._timesync: deque[tuple[float, float]] = deque(maxlen=TIMESYNC_WINDOW)   # (rtt, offset)
+        self.clock_offset_s: float | None = None   # firmware clock minus the local clock, from TIMESYNC
+        # the caller's times are on the bus clock; TIMESYNC is measured on this host's clock: the same
+        # clock but in a real-time SITL run, where run_realtime gives ground/bus_clock.py's
+        self.clock = SameClock()
         self.bytes_out = 0
         self._now = 0.0                             # the newest time the caller gave (feed, heartbeat)
         self.commands = CommandSender(self._transmit_command, self._transmit_param_set)
@@ -167,7 +172,7 @@ class VehicleLink:
         self.setpoints_saturated += sat
         # the capture time on the firmware's clock, so that it can match the relayed yaw to its own
         # AHRS history (4.5.1); in SITL lockstep both clocks are the sim's and the offset is ~0
-        time_us = round((sp.t + (self.clock_offset_s or 0.0)) * 1e6) & 0xFFFFFFFF
+        time_us = self.vehicle_us(sp.t)
         # wire order = field order (checked in __init__): time_us, F_py, F_pz, eta_d[3], eta_d_dot[3],
         # eta_d_ddot[3], yaw_mocap, flags, seq, manipulator, spindle
         pct = max(-100, min(100, round(100.0 * spindle))) if math.isfinite(spindle) else 0
@@ -191,20 +196,26 @@ class VehicleLink:
         d = self.d
         n = self._send(d.MAVLink_heartbeat_message, d.MAV_TYPE_GCS, d.MAV_AUTOPILOT_INVALID, 0, 0,
                        d.MAV_STATE_ACTIVE, 3)
-        self._timesync_sent = max(1, round(now * 1e9))
+        self._timesync_sent = max(1, round(self.clock.local_now(now) * 1e9))
         return n + self._send(d.MAVLink_timesync_message, 0, self._timesync_sent)
 
+    def vehicle_us(self, t: float) -> int:
+        """Bus-clock time ``t`` (a capture time) on the vehicle's clock, us, low 32 bits."""
+        return round((self.clock.to_local(t) + (self.clock_offset_s or 0.0)) * 1e6) & 0xFFFFFFFF
+
     def _on_timesync(self, m, now: float) -> None:
-        """The firmware's answer (tc1 its clock): offset = tc1 - (ts1 + rtt/2), low-passed."""
+        """The firmware's answer (tc1 its clock): offset = tc1 - (ts1 + rtt/2) of the answer of least round
+        trip among the last TIMESYNC_WINDOW (Cristian's: queueing on the radio, which is what makes a
+        round trip long, is rarely symmetric; a low-passed mean kept its bias, 30-50 ms here)."""
         if m.tc1 == 0 or m.ts1 != self._timesync_sent:
             return
         self._timesync_sent = None
-        rtt = now - m.ts1 * 1e-9
+        rtt = self.clock.local_now(now) - m.ts1 * 1e-9
         offset = m.tc1 * 1e-9 - (m.ts1 * 1e-9 + 0.5 * rtt)
-        if self.clock_offset_s is None or abs(offset - self.clock_offset_s) > 0.5:
-            self.clock_offset_s = offset          # first answer, or a restart of either program
-        else:
-            self.clock_offset_s += 0.2 * (offset - self.clock_offset_s)
+        if self.clock_offset_s is not None and abs(offset - self.clock_offset_s) > 0.5:
+            self._timesync.clear()                # a restart of either program
+        self._timesync.append((rtt, offset))
+        self.clock_offset_s = min(self._timesync)[1]
 
     def _transmit_command(self, command: int, confirmation: int, params: tuple) -> None:
         self._send(self.d.MAVLink_command_long_message, VEHICLE_SYSID, 1, command, confirmation, *params)
@@ -334,3 +345,16 @@ class VehicleLink:
             log.warning("dropped %d frames from the radio: %s (a wrong key on one end shows as bad_signature)",
                         dropped, ", ".join(f"{rejected[r]} {r}" for r in REJECTIONS))
         return kept
+
+
+class SameClock:
+    """The bus clock is this host's clock (lockstep SITL: both are simulation time; hardware: both the
+    monotonic clock); ground/bus_clock.py's BusClock has the same two methods."""
+
+    @staticmethod
+    def to_local(t_bus: float) -> float:
+        return t_bus
+
+    @staticmethod
+    def local_now(now_bus: float) -> float:
+        return now_bus

@@ -110,8 +110,9 @@ class VtGroundFlight(GroundFlight):
         if self.interactive is not None and not self.link.view.armed:
             airborne = False
         self.link.send_state(t_cap, position, velocity, float(eta[2]), adapt=airborne)
-        if self.seq % REFERENCE_EVERY == 0:
-            self.link.send_reference(t_cap, ref.chi, ref.chi_dot, ref.chi_ddot, attitude=ref.attitude)
+        if self.seq % REFERENCE_EVERY == 0:            # stamped with the time it is the reference of
+            self.link.send_reference(now if self.interactive is not None else t_cap, ref.chi, ref.chi_dot,
+                                     ref.chi_ddot, attitude=ref.attitude)
         self.link.heartbeat(now)
         self._publish(now, pose["t_ns"], ref, airborne)
         self.seq += 1

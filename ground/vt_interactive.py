@@ -8,9 +8,10 @@ parameters) with what a fully actuated vehicle adds:
   roll, pitch and yaw (FRD in NED at the endpoint, the seed's frames here), each within ``tilt_max``
   (60 deg, as the H-quad's roll); from then on the attitude is the client's, and the yaw of its
   position setpoints is ignored, until HOLD (the attitude reached is held), landing or disarming (level);
-* :class:`AttitudeFilter`: the attitude reference moves to its target through a critically damped
-  second-order filter (``omega`` 3 rad/s, rates within ``rate_max`` 1 rad/s), so that the onboard ARC
-  gets eta_d with its true first two derivatives (the H-quad's roll ramp reports a zero rate);
+* :class:`AttitudeFilter`: the attitude reference moves to its target with its rate (1 rad/s),
+  acceleration (2 rad/s^2) and jerk (10 rad/s^3) bounded (ground/jerk_limited.py), so that the onboard
+  ARC gets eta_d with its true first two derivatives, which it extrapolates between the 20 Hz
+  references (the H-quad's roll ramp reports a zero rate);
 * :meth:`VtInteractive.reference`: the 6-DOF reference = the guidance's position, velocity and
   acceleration and this filter's attitude.
 """
@@ -26,32 +27,31 @@ from .gcs import GcsListen
 from .gcs.stack_backend import StackBackend
 from .guidance import Guidance, Phase
 from .interactive import Interactive
+from .jerk_limited import JerkLimited
 from .trajectories import Setpoint
 from .vt_reference import Reference6
 
 TILT_MAX = math.radians(60.0)
+RATE_MAX = 1.0          # rad/s per axis
+ACC_MAX = 2.0           # rad/s^2: 0.033 N m of vt3's yaw inertia, a small part of its torque authority
+JERK_MAX = 10.0         # rad/s^3: over 77 ms (a 20 Hz reference 27 ms late) the firmware's extrapolation errs < 0.03 rad/s
 
 
-class AttitudeFilter:
-    """eta_d, eta_d', eta_d'' following a target: w^2 (target - eta) - 2 w eta', |eta'| <= rate_max (per axis;
-    the yaw target taken the short way round)."""
+class AttitudeFilter(JerkLimited):
+    """eta_d, eta_d', eta_d'' moving to a target attitude with rate, acceleration and jerk bounded per axis
+    (ground/jerk_limited.py), the yaw target taken the short way round."""
 
-    def __init__(self, omega: float = 3.0, rate_max: float = 1.0):
-        self.omega, self.rate_max = float(omega), float(rate_max)
-        self.eta, self.rate, self.acc = np.zeros(3), np.zeros(3), np.zeros(3)
+    def __init__(self, rate_max: float = RATE_MAX, acc_max: float = ACC_MAX, jerk_max: float = JERK_MAX):
+        super().__init__(3, rate_max, acc_max, jerk_max)
 
-    def reset(self, eta) -> None:
-        self.eta, self.rate, self.acc = np.array(eta, dtype=float), np.zeros(3), np.zeros(3)
+    @property
+    def eta(self) -> np.ndarray:
+        return self.x
 
     def step(self, target, dt: float) -> None:
         target = np.array(target, dtype=float)
-        target[2] = self.eta[2] + wrap_pi(target[2] - self.eta[2])
-        w = self.omega
-        acc = w * w * (target - self.eta) - 2.0 * w * self.rate
-        rate = np.clip(self.rate + acc * dt, -self.rate_max, self.rate_max)
-        self.acc = (rate - self.rate) / dt if dt > 0.0 else acc
-        self.rate = rate
-        self.eta = self.eta + rate * dt
+        target[2] = self.x[2] + wrap_pi(target[2] - self.x[2])
+        super().step(target, dt)
 
 
 class VtGuidance(Guidance):

@@ -51,10 +51,6 @@ class VtVehicleLink(VehicleLink):
         self._ref_seq = 0
         self.clamped = 0
 
-    def _vehicle_us(self, t: float) -> int:
-        """Our time ``t`` on the vehicle's clock, us, low 32 bits."""
-        return round((t + (self.clock_offset_s or 0.0)) * 1e6) & 0xFFFFFFFF
-
     def send_state(self, t: float, position, velocity, yaw: float, adapt: bool) -> int:
         """ARCFLIGHT_VT_STATE of the mocap sample captured at ``t`` (our clock)."""
         p, cp = _counts(position, vt.POSITION_SCALE)
@@ -63,7 +59,7 @@ class VtVehicleLink(VehicleLink):
         clamped = cp or cv or cy
         self.clamped += clamped
         flags = vt.FLAG_YAW_VALID | (vt.FLAG_ADAPT if adapt else 0) | (vt.FLAG_SATURATED if clamped else 0)
-        n = self._send(self.d.MAVLink_arcflight_vt_state_message, self._vehicle_us(t), p, v, y, flags,
+        n = self._send(self.d.MAVLink_arcflight_vt_state_message, self.vehicle_us(t), p, v, y, flags,
                        self._state_seq & 0xFF)
         self._state_seq += 1
         return n
@@ -81,7 +77,7 @@ class VtVehicleLink(VehicleLink):
             fields.append(counts)
             clamped |= c
         self.clamped += clamped
-        n = self._send(self.d.MAVLink_arcflight_vt_reference_message, self._vehicle_us(t), *fields,
+        n = self._send(self.d.MAVLink_arcflight_vt_reference_message, self.vehicle_us(t), *fields,
                        (vt.FLAG_SATURATED if clamped else 0) | (vt.FLAG_ATTITUDE if attitude else 0),
                        self._ref_seq & 0xFF)
         self._ref_seq += 1

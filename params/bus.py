@@ -36,6 +36,7 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 #: Topics of docs/bus.md (the part after ``arcflight/<vehicle>/``).
 MOCAP_POSE = "mocap/pose"
 SIM_TRUTH = "sim/truth"
+SIM_CLOCK = "sim/clock"         # params/clock_wire.py: the real-time world's pacing anchor
 BOARD_WRENCH = "board/wrench"   # params/wrench_wire.py
 CAMERA_FRAME = "camera/frame"
 VISION_TARGET = "vision/target"

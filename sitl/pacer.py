@@ -52,6 +52,12 @@ class RealTimePacer:
         while len(self._samples) > 2 and wall - self._samples[1][0] >= self.window_ns:
             self._samples.popleft()
 
+    @property
+    def anchor(self) -> Optional[tuple[int, int]]:
+        """(wall ns, sim t_ns) of the current pacing anchor: sim time t maps to wall
+        wall + (t - t_ns) / factor until the next slip (None before the first ``pace``)."""
+        return self._anchor
+
     @staticmethod
     def _ratio(a: Optional[tuple[int, int]], b: tuple[int, int]) -> Optional[float]:
         if a is None or b[0] <= a[0]:

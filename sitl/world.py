@@ -61,6 +61,7 @@ from .links import DeviceLink, Link, open_device, open_radio
 from .handoff import Handoff
 from .latency import LatencyProbe
 from .lockstep import LockstepServer
+from .clock_publisher import ClockPublisher
 from .pacer import RealTimePacer
 from .payload import Magnet
 from .pty import PtyPoller
@@ -195,6 +196,8 @@ class World:
             self.server.start()
             self._closers.append(self.server.close)
         self.pacer = None if cfg.lockstep else RealTimePacer(cfg.realtime_factor)
+        self._clock = None if cfg.lockstep else ClockPublisher(self.pacer, bus.declare_publisher(
+            self.session, name, bus.SIM_CLOCK))                       # paces, and says how (sim/clock)
         # bytes delivered into each participant's devices since its last tick
         self._pending = {"firmware": {"fc": 0, "radio": 0}, "ground": {"radio": 0, "mocap": 0}, "rig": {"arm": 0}}
         # before these sim times (ns) nothing can happen: no sensor samples or releases, no
@@ -359,8 +362,8 @@ class World:
             self.contacts.update(plant.t)
             if plant.step_index % self._score_every == 0:
                 self._score()
-        if self.pacer is not None:
-            self.pacer.pace(plant.t_ns)
+        if self._clock is not None:
+            self._clock.pace(plant.t_ns)
 
     def _work_step(self, plant: Plant) -> None:
         """After a physics step with the work cell: its F/T payloads onto the bus; a screw for a

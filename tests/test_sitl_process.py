@@ -150,3 +150,38 @@ def test_sigterm_stops_it_and_frees_its_ports(start, vehicle, phase):
         assert s["ticks"]["firmware"] >= 100 and s["sim_s"] > 0.3
     assert not any((sitl.run / "dev").iterdir())
     assert port_is_free(port) and port_is_free(sitl.bus_port)
+
+
+def test_in_real_time_the_ground_reads_the_worlds_clock_off_its_own(start):
+    """`--realtime 1`: the world's pacing anchor on sim/clock (ground/bus_clock.py) maps each sim/truth
+    sample's time (published with no modelled latency) to within a few ms of the monotonic instant it
+    arrives here; the ground's clock reads the world's sim time.  A ground on its own clock (as before)
+    was off by the seconds between the two programs' starts."""
+    import statistics
+    import time
+
+    from ground.bus_clock import BusClock
+    from params import bus
+    from sitl.sensors.truth import decode_truth
+
+    sitl = start("--scene", "open", "--duration", "8", "--realtime", "1")
+    sitl.devices()
+    session = bus.open_session(connect=[f"tcp/127.0.0.1:{sitl.bus_port}"])
+    arrivals: list[tuple[int, float]] = []
+    sub = session.declare_subscriber(bus.key_expr("hquad", bus.SIM_TRUTH),
+                                     lambda s: arrivals.append((time.monotonic_ns(), decode_truth(bytes(s.payload))[1].t)))
+    clock = BusClock(session, "hquad")
+    try:
+        assert clock.start(2.0), "no sim/clock from the real-time world"
+        time.sleep(2.0)
+        now, newest = clock.now(), arrivals[-1][1]
+        lags_ms = [(mono * 1e-9 - clock.to_local(t)) * 1e3 for mono, t in list(arrivals)[-200:]]
+    finally:
+        clock.close()
+        sub.undeclare()
+        session.close()
+    median = statistics.median(lags_ms)
+    print(f"\nsim/truth arrival after its mapped instant: median {median:.2f} ms over {len(lags_ms)} samples; "
+          f"ground clock {now:.3f} s, newest truth {newest:.3f} s")
+    assert -1.0 < median < 10.0
+    assert abs(now - newest) < 0.25                       # the world re-anchors 0.1 s behind the wall

@@ -137,6 +137,8 @@ def test_mavsdk_flies_vt3_level_through_offboard_setpoints(vt_stack):
     tilt = max(tilt_deg(s) for s in flown if s.position[2] > z_ground + 0.2)
     print(f"\nMAVSDK flight of vt3: {len(flown)} truth samples, max roll/pitch in the air {tilt:.2f} deg")
     assert tilt < 3.0                      # translated and turned by tilting the rotors, not the body
+    refused = [text for _, text in watch.events if "stamp not believed" in text]
+    assert not refused, refused            # the ground's stamps on the vehicle's clock (ground/bus_clock.py)
     wait_until(lambda: max(watch.latest()[1].thrusts) < 0.02 * hover, 5.0, 0.05, "motors off after landing")
     assert watch.latest()[1].position[2] < z_ground + 0.03
 
