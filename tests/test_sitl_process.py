@@ -184,4 +184,6 @@ def test_in_real_time_the_ground_reads_the_worlds_clock_off_its_own(start):
     print(f"\nsim/truth arrival after its mapped instant: median {median:.2f} ms over {len(lags_ms)} samples; "
           f"ground clock {now:.3f} s, newest truth {newest:.3f} s")
     assert -1.0 < median < 10.0
-    assert abs(now - newest) < 0.25                       # the world re-anchors 0.1 s behind the wall
+    # not behind the world's newest sample; ahead of it by no more than the time since it came and
+    # the world's lag behind the wall before it re-anchors (0.1 s)
+    assert newest - 0.01 <= now <= newest + since_newest + 0.25
