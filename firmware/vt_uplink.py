@@ -9,8 +9,9 @@ sample in SI units or ``(None, reason)``.
 
 Times: ``time_us`` is the sample's time on the vehicle's clock (the ground converts with its
 TIMESYNC offset).  A stamp more than ``MAX_STAMP_AGE`` s old, or in the future (the ground
-has no offset yet), is not believed: the arrival time stands in for it (counted in
-``stamp_fallbacks``), which loses only the latency compensation; a run of them is said on the
+has no offset yet), is not believed: the arrival time less the median age of the last believed
+samples of its kind stands in for it (counted in ``stamp_fallbacks``; before any, the arrival
+time, which loses the latency compensation); a run of them is said on the
 radio ("uplink stamp not believed"), since the 6-DOF ARC is marginal without it.
 
 Between samples the firmware predicts to its own 300 Hz cycle:
@@ -27,6 +28,8 @@ in the link's counters, and says a rejection on the radio at most once a second.
 from __future__ import annotations
 
 import math
+import statistics
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,6 +52,7 @@ FLAG_ATTITUDE = mavlink.ARCFLIGHT_VT_ATTITUDE     # a quadcopter's reference: ro
 
 MAX_STAMP_AGE = 0.5          # s: an older (or future) sample time is not believed
 PREDICT_MAX_S = 0.1          # s: the state is predicted at most this far (firmware/vt_predict.py)
+AGE_WINDOW = 120             # believed samples whose median age stands in for a stamp not believed
 REFERENCE_HOLD_S = 0.25      # s: the reference is extrapolated at most this far, then held
 
 
@@ -97,12 +101,12 @@ class VtReference:
             self.chi_ddot
 
 
-def sample_time(time_us: int, t_rx: float) -> tuple[float, bool]:
-    """(the sample's time on the firmware's clock, True) from its 32-bit stamp, or (t_rx, False) when
-    the stamp is not believable (older than MAX_STAMP_AGE or ahead of the arrival)."""
+def sample_time(time_us: int, t_rx: float, typical_age: float = 0.0) -> tuple[float, bool]:
+    """(the sample's time on the firmware's clock, True) from its 32-bit stamp, or (t_rx - typical_age,
+    False) when the stamp is not believable (older than MAX_STAMP_AGE or ahead of the arrival)."""
     age = ((round(t_rx * 1e6) - int(time_us)) & 0xFFFFFFFF) * 1e-6
     if age > MAX_STAMP_AGE:
-        return t_rx, False
+        return t_rx - typical_age, False
     return t_rx - age, True
 
 
@@ -110,9 +114,10 @@ def _scaled(values, scale: float) -> np.ndarray:
     return np.asarray(values, dtype=float) * scale
 
 
-def decode_state(msg, t_rx: float, limits: VtLimits) -> tuple[VtState | None, str, bool]:
-    """(VtState, "", stamp_ok) for an acceptable ARCFLIGHT_VT_STATE, else (None, reason, stamp_ok)."""
-    t, stamp_ok = sample_time(msg.time_us, t_rx)
+def decode_state(msg, t_rx: float, limits: VtLimits, typical_age: float = 0.0) -> tuple[VtState | None, str, bool]:
+    """(VtState, "", stamp_ok) for an acceptable ARCFLIGHT_VT_STATE, else (None, reason, stamp_ok);
+    ``typical_age``: the age taken for a stamp that is not believed."""
+    t, stamp_ok = sample_time(msg.time_us, t_rx, typical_age)
     if msg.flags & FLAG_SATURATED:
         return None, "mocap state clamped by the ground (position beyond +-6.55 m?)", stamp_ok
     velocity = _scaled(msg.velocity, VELOCITY_SCALE)
@@ -126,9 +131,10 @@ def decode_state(msg, t_rx: float, limits: VtLimits) -> tuple[VtState | None, st
                    yaw=yaw, adapt=bool(msg.flags & FLAG_ADAPT)), "", stamp_ok
 
 
-def decode_reference(msg, t_rx: float, limits: VtLimits) -> tuple[VtReference | None, str, bool]:
+def decode_reference(msg, t_rx: float, limits: VtLimits,
+                     typical_age: float = 0.0) -> tuple[VtReference | None, str, bool]:
     """(VtReference, "", stamp_ok) for an acceptable ARCFLIGHT_VT_REFERENCE, else (None, reason, stamp_ok)."""
-    t, stamp_ok = sample_time(msg.time_us, t_rx)
+    t, stamp_ok = sample_time(msg.time_us, t_rx, typical_age)
     if msg.flags & FLAG_SATURATED:
         return None, "reference clamped by the ground (a field beyond its range)", stamp_ok
     eta = _scaled(msg.eta_d, ETA_SCALE)
@@ -165,18 +171,32 @@ class VtUplink:
         self.last_rejection = ""
         self._rejections = Tally(every=1.0)                   # at most one text a second at 120 Hz
         self._stamps = Tally(every=STAMPS_EVERY_S, after=STAMPS_AFTER)
+        self._ages = {"state": deque(maxlen=AGE_WINDOW), "reference": deque(maxlen=AGE_WINDOW)}
         link.on_message(mavlink.MAVLINK_MSG_ID_ARCFLIGHT_VT_STATE, self._on_state)
         link.on_message(mavlink.MAVLINK_MSG_ID_ARCFLIGHT_VT_REFERENCE, self._on_reference)
 
     def _on_state(self, msg, now: float) -> None:
-        state, reason, stamp_ok = decode_state(msg, now, self.limits)
+        state, reason, stamp_ok = decode_state(msg, now, self.limits, self._typical_age("state"))
         if self._count(state, self.state, reason, stamp_ok, now):
             self.state = state
+            self._believed("state", stamp_ok, now - state.t)
 
     def _on_reference(self, msg, now: float) -> None:
-        ref, reason, stamp_ok = decode_reference(msg, now, self.limits)
+        ref, reason, stamp_ok = decode_reference(msg, now, self.limits, self._typical_age("reference"))
         if self._count(ref, self.reference, reason, stamp_ok, now):
             self.reference = ref
+            self._believed("reference", stamp_ok, now - ref.t)
+
+    def _believed(self, kind: str, stamp_ok: bool, age: float) -> None:
+        if stamp_ok:
+            self._ages[kind].append(age)
+
+    def _typical_age(self, kind: str) -> float:
+        """The median age of the last AGE_WINDOW believed samples of ``kind`` (0 before any): what a sample
+        whose stamp is not believed is taken to be, so that a few such samples (a clock re-synchronising)
+        keep most of their latency compensation."""
+        ages = self._ages[kind]
+        return statistics.median(ages) if ages else 0.0
 
     @property
     def stamp_fallbacks(self) -> int:

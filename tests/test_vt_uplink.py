@@ -90,3 +90,24 @@ def test_predictor_integrates_the_commanded_acceleration():
     pred.clear()                                              # motors off: nothing known, velocity held
     p_c, v_c = pred.predict(t_cap, p0, v0, now)
     assert np.allclose(v_c, v0) and np.allclose(p_c, p0 + v0 * dt)
+
+
+def test_a_stamp_not_believed_takes_the_typical_age_of_those_believed_and_a_run_of_them_is_said(pair):
+    """A stamp in the future (a clock re-synchronising) costs the sample its own age, not the whole
+    latency compensation: it is taken to be as old as the median of the last believed ones (25 ms here);
+    60 in a row are said on the radio."""
+    link, port, fw = pair
+    for k in range(20):
+        link.send_state(1.0 + k / 120, [0.0, 0.0, 1.0], [0.0, 0.0, 0.0], 0.0, adapt=False)
+        _carry(port, fw, 1.025 + k / 120)
+    assert fw.uplink.stamp_fallbacks == 0
+    t_rx = 1.025 + 20 / 120
+    link.send_state(t_rx + 0.2, [0.0, 0.0, 1.0], [0.0, 0.0, 0.0], 0.0, adapt=False)      # 0.2 s ahead
+    _carry(port, fw, t_rx)
+    assert fw.uplink.stamp_fallbacks == 1
+    assert fw.uplink.state.t == pytest.approx(t_rx - 0.025, abs=2e-6)
+    for k in range(70):
+        link.send_state(t_rx + 0.2 + k / 120, [0.0, 0.0, 1.0], [0.0, 0.0, 0.0], 0.0, adapt=False)
+        _carry(port, fw, t_rx + k / 120)
+    out = fw.link.poll(t_rx + 1.0)
+    assert out.count(b"uplink stamp not believed (60x)") == 1
