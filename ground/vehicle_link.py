@@ -113,7 +113,7 @@ class VehicleLink:
         self._rx = bytearray()
         self.view = VehicleView()
         self._seq = 0
-        self._next_heartbeat = 0.0
+        self._next_heartbeat = self._next_timesync = 0.0
         self._timesync_sent: int | None = None     # ts1 of the request in flight, ns of the local clock
         self._timesync: deque[tuple[float, float]] = deque(maxlen=TIMESYNC_WINDOW)   # (rtt, offset)
         self.clock_offset_s: float | None = None   # firmware clock minus the local clock, from TIMESYNC
@@ -187,17 +187,22 @@ class VehicleLink:
         return n
 
     def heartbeat(self, now: float) -> int:
-        """Call every cycle: commands that timed out are resent; a GCS heartbeat and a TIMESYNC request at 1 Hz."""
+        """Call every cycle: commands that timed out are resent; a GCS heartbeat at 1 Hz; a TIMESYNC request
+        at 10 Hz until TIMESYNC_WINDOW answers are in (the offset settles within a second of the start),
+        then at 1 Hz."""
         self._now = max(self._now, now)
         self.commands.poll(now)
-        if now < self._next_heartbeat:
-            return 0
-        self._next_heartbeat = now + 1.0
+        n = 0
         d = self.d
-        n = self._send(d.MAVLink_heartbeat_message, d.MAV_TYPE_GCS, d.MAV_AUTOPILOT_INVALID, 0, 0,
-                       d.MAV_STATE_ACTIVE, 3)
-        self._timesync_sent = max(1, round(self.clock.local_now(now) * 1e9))
-        return n + self._send(d.MAVLink_timesync_message, 0, self._timesync_sent)
+        if now >= self._next_heartbeat:
+            self._next_heartbeat = now + 1.0
+            n += self._send(d.MAVLink_heartbeat_message, d.MAV_TYPE_GCS, d.MAV_AUTOPILOT_INVALID, 0, 0,
+                            d.MAV_STATE_ACTIVE, 3)
+        if now >= self._next_timesync:
+            self._next_timesync = now + (1.0 if len(self._timesync) == TIMESYNC_WINDOW else 0.1)
+            self._timesync_sent = max(1, round(self.clock.local_now(now) * 1e9))
+            n += self._send(d.MAVLink_timesync_message, 0, self._timesync_sent)
+        return n
 
     def vehicle_us(self, t: float) -> int:
         """Bus-clock time ``t`` (a capture time) on the vehicle's clock, us, low 32 bits."""
