@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import math
 
-# a run of sample stamps the firmware does not believe: said after 0.5 s of 120 Hz samples (not the few
-# before the ground's first TIMESYNC answer), at most every 10 s
-STAMPS_AFTER = 60
+# a run of sample stamps the firmware does not believe: said after 2 s of 120 Hz samples (not the backlog
+# of a ground that started before the firmware, 87 samples in the real-time stack), at most every 10 s
+STAMPS_AFTER = 240
 STAMPS_EVERY_S = 10.0
 
 

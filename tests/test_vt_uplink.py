@@ -10,6 +10,7 @@ import pytest
 import params
 from firmware.app import Devices
 from firmware.family import parts
+from firmware.notice import STAMPS_AFTER
 from firmware.params_store import ParamStore
 from firmware.vt_predict import StatePredictor
 from firmware.vt_uplink import ETA_SCALE, POSITION_SCALE, VELOCITY_SCALE
@@ -95,7 +96,7 @@ def test_predictor_integrates_the_commanded_acceleration():
 def test_a_stamp_not_believed_takes_the_typical_age_of_those_believed_and_a_run_of_them_is_said(pair):
     """A stamp in the future (a clock re-synchronising) costs the sample its own age, not the whole
     latency compensation: it is taken to be as old as the median of the last believed ones (25 ms here);
-    60 in a row are said on the radio."""
+    a run of STAMPS_AFTER is said on the radio."""
     link, port, fw = pair
     for k in range(20):
         link.send_state(1.0 + k / 120, [0.0, 0.0, 1.0], [0.0, 0.0, 0.0], 0.0, adapt=False)
@@ -106,8 +107,8 @@ def test_a_stamp_not_believed_takes_the_typical_age_of_those_believed_and_a_run_
     _carry(port, fw, t_rx)
     assert fw.uplink.stamp_fallbacks == 1
     assert fw.uplink.state.t == pytest.approx(t_rx - 0.025, abs=2e-6)
-    for k in range(70):
+    for k in range(STAMPS_AFTER + 10):
         link.send_state(t_rx + 0.2 + k / 120, [0.0, 0.0, 1.0], [0.0, 0.0, 0.0], 0.0, adapt=False)
         _carry(port, fw, t_rx + k / 120)
-    out = fw.link.poll(t_rx + 1.0)
-    assert out.count(b"uplink stamp not believed (60x)") == 1
+    out = fw.link.poll(t_rx + 3.0)
+    assert out.count(f"uplink stamp not believed ({STAMPS_AFTER}x)".encode()) == 1
