@@ -11,6 +11,9 @@ examples:
   # in SITL (make sitl starts it like this), time from the simulator, the run's own key
   python -m firmware --vehicle hquad --fc /dev/pts/3 --radio /dev/pts/6 --actuators /dev/pts/4 \\
       --lockstep 127.0.0.1:4560 --signing-key runs/<run>/signing.key
+  # in SITL with the devices' bytes carried in the lockstep frames (python -m sitl --carry: no ptys)
+  python -m firmware --vehicle hquad --fc lockstep:fc --radio lockstep:radio --actuators lockstep:actuators \\
+      --lockstep 127.0.0.1:4560 --signing-key runs/<run>/signing.key
   # before starting it (the deployed unit does this): devices, parameters, real-time rights, loop timing
   python -m firmware --check --fc /dev/ttyAMA0 --radio /dev/ttyUSB0 --actuators /dev/ttyACM0 --rt-priority 80 --cpu 1
 
@@ -46,7 +49,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--vehicle", default="hquad", help="vehicle file or name (params/vehicles/)")
     ap.add_argument("--gains", help="gains file or name (params/gains/; default: the vehicle's name); "
                                     "it must name the vehicle")
-    ap.add_argument("--fc", required=True, help="serial device of the flight controller's attitude stream")
+    ap.add_argument("--fc", required=True, help="serial device of the flight controller's attitude stream "
+                    "(lockstep:fc in a SITL run whose world carries the devices' bytes in its lockstep frames)")
     ap.add_argument("--fc-baud", type=int, default=921600)
     ap.add_argument("--radio", required=True, help="serial device of the XBee radio")
     ap.add_argument("--radio-baud", type=int, default=115200)
@@ -72,7 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     from .app import LOOP_HZ, Devices, run
     from .family import parts
     from .hal.clock import LockstepClock, LockstepError, MonotonicClock, SimulationEnded
-    from params.serial_port import SerialPort, SerialPortError
+    from params.lockstep_port import carried, open_port
+    from params.serial_port import SerialPortError
     from .hal.maestro_settings import SERIAL_TIMEOUT_S
     from .params_store import ParamStore, ParamStoreError
     from params.signing_key import RADIO_LINK_ID, SigningKeyError, default_key_path, open_signing
@@ -84,9 +89,11 @@ def main(argv: list[str] | None = None) -> int:
         vehicle = load_vehicle(args.vehicle)
         family = parts(vehicle, args.gains)          # the vehicle family's gains, parameters, loop and outputs
         store = ParamStore(family.param_defs, args.params_file)
-        fc = SerialPort(args.fc, args.fc_baud); ports.append(fc)
-        radio = SerialPort(args.radio, args.radio_baud); ports.append(radio)
-        act = SerialPort(args.actuators, args.actuators_baud); ports.append(act)
+        fc = open_port(args.fc, args.fc_baud, "fc"); ports.append(fc)
+        radio = open_port(args.radio, args.radio_baud, "radio"); ports.append(radio)
+        act = open_port(args.actuators, args.actuators_baud, "actuators"); ports.append(act)
+        if carried(*ports) and not args.lockstep:
+            raise ValueError(f"devices carried by the lockstep link ({', '.join(carried(*ports))}) need --lockstep")
         if not args.unsigned:
             key, state_file = open_signing(args.signing_key, args.signing_state, "firmware")
             signing = Signing(key, RADIO_LINK_ID, time.time, store=state_file)
@@ -115,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
           f"motors-off), loaded with UscCmd --configure: the compact protocol cannot set them", flush=True)
     try:
         clock = (LockstepClock(args.lockstep, "firmware", LOOP_HZ, reads=("fc", "radio"),
-                               writes=("actuators", "radio")) if args.lockstep else MonotonicClock())
+                               writes=("actuators", "radio"), carried=carried(*ports))
+                 if args.lockstep else MonotonicClock())
     except LockstepError as exc:
         print(f"firmware: lockstep: {exc}", file=sys.stderr)
         return 3

@@ -29,7 +29,7 @@ from firmware.mavlink_codec import REJECTIONS, Signing
 from firmware.setpoint import SetpointLimits
 from params import ParamError, bus, flown_mass, load_gains, load_scene, load_vehicle, standing_height
 from params.lockstep_client import LockstepClient, LockstepError, SimulationEnded
-from params.serial_port import SerialPort
+from params.lockstep_port import carried, open_port
 from params.signing_key import RADIO_LINK_ID, SigningKeyError, default_key_path, load_key, open_signing
 from params.signing_key import add_arguments as add_signing_arguments
 
@@ -294,7 +294,8 @@ class GroundFlight:
 
 
 def run_lockstep(flight: GroundFlight, radio, address) -> int:
-    client = LockstepClient(address, "ground", RATE_HZ, reads=("radio", "mocap"), writes=("radio",))
+    client = LockstepClient(address, "ground", RATE_HZ, reads=("radio", "mocap"), writes=("radio",),
+                            carried=carried(radio))
     try:
         while True:
             tick = client.wait_tick()
@@ -333,7 +334,8 @@ def main(argv: list[str] | None = None, make_flight=None, module: str = "ground.
                                     "it must name the vehicle")
     ap.add_argument("--scenario", default="circle")
     ap.add_argument("--duration", type=float)
-    ap.add_argument("--radio", required=True, help="serial device of the ground's radio (a pty in SITL)")
+    ap.add_argument("--radio", required=True, help="serial device of the ground's radio (a pty in SITL, or "
+                                                   "lockstep:radio when the world carries it in its lockstep frames)")
     ap.add_argument("--baud", type=int, default=115200)
     ap.add_argument("--lockstep", help="SITL lockstep address host:port (omit on hardware / real time)")
     ap.add_argument("--bus", default=bus.DEFAULT_ENDPOINT, help="Zenoh endpoint of the ground bus hub")
@@ -363,7 +365,9 @@ def main(argv: list[str] | None = None, make_flight=None, module: str = "ground.
         if not args.unsigned:
             key, state_file = open_signing(args.signing_key, args.signing_state, "ground")
             signing = Signing(key, RADIO_LINK_ID, time.time, store=state_file)
-        radio = SerialPort(args.radio, args.baud)
+        radio = open_port(args.radio, args.baud, "radio")
+        if carried(radio) and not args.lockstep:
+            raise ValueError(f"--radio {args.radio} is carried by the lockstep link: it needs --lockstep")
         session = bus.open_session(connect=[args.bus])
     except (ParamError, ValueError, OSError, bus.BusError, SigningKeyError) as exc:
         print(f"ground: error: {exc}", file=sys.stderr)

@@ -206,7 +206,7 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
            gui: bool = False, realtime: float = 0.0, vehicle: str | None = None, quiet: bool = False,
            devices_hook=None, firmware: bool = True, signing_key: str | os.PathLike | None = None,
            links: str | Path = "default", sensors: str | None = None, gains: str | None = None,
-           faults=(), radio_loss: float | None = None) -> dict:
+           faults=(), radio_loss: float | None = None, carry: bool = True) -> dict:
     """Fly ``scenario`` in SITL; returns the summary (also written to <out>/summary.json; its
     ``failure`` is not None for a run that did not fly its scenario).  ``links``: the emulated
     links' file (params/links/, e.g. a radio with more loss); ``sensors`` (the world's) and
@@ -219,7 +219,10 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
     key file (default: $ARCFLIGHT_SIGNING_KEY, else one made for the run; a firmware that runs
     elsewhere must be given the same key).  ``faults``: ``NAME@T[,key=value]`` texts (params/faults.py) the
     world injects, judged by ground/fault_criteria.py into the summary's ``faults`` (``failure`` then
-    says which criterion failed); ``radio_loss``: the radio's packet loss, over the links file's."""
+    says which criterion failed); ``radio_loss``: the radio's packet loss, over the links file's.
+    ``carry``: in lockstep with both programs here, the devices' bytes ride in the lockstep frames
+    (sitl/carrier.py: no ptys, the same bytes at the same ticks, faster); False keeps the ptys
+    (a test that puts a second transmitter on the radio's pty)."""
     if is_rig_scenario(scenario):                       # seed 3.4: the vehicle on the robot arm
         raise ValueError(f"{scenario} is a rig scenario: arcflight sitl (make sitl SCENARIO={scenario}) flies it "
                          f"(ground/rig_launch.py)")
@@ -254,6 +257,8 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
             sitl_args.append("--gui")
         if realtime > 0:
             sitl_args += ["--wait"]
+        elif carry and devices_hook is None and firmware:   # lockstep, both programs here: no ptys
+            sitl_args += ["--carry"]
         run.start("sitl", sitl_args)
         info = run.wait_file(out / "sitl-devices.json", 60.0, "sitl")
         dev = devices_hook(info["devices"]) if devices_hook is not None else info["devices"]

@@ -57,7 +57,7 @@ def launch_rig(scenario: str, seed: int = 1, duration: float | None = None, out:
     try:
         run.start("sitl", ["-m", "sitl", "--vehicle", vehicle, "--rig", RIG, "--run", str(out),
                            "--duration", f"{sc.duration + END_MARGIN_S:.6f}", "--seed", str(seed), "--bus", bus_ep,
-                           "--links", str(links), "--recorders", "logger", "--wait", "firmware", "ground", "rig",
+                           "--links", str(links), "--recorders", "logger", "--wait", "firmware", "ground", "rig", "--carry",
                            *faults, *(["--sensors", str(sensors)] if sensors else []), *(["--gui"] if gui else [])])
         info = run.wait_file(out / "sitl-devices.json", 60.0, "sitl")
         dev, lock = info["devices"], ["--lockstep", f"{info['lockstep'][0]}:{info['lockstep'][1]}"]

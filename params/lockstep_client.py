@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Mapping, Optional, Sequence, Union
 
 from params import lockstep_wire as wire
+from params.lockstep_port import CarriedPort
 
 
 @dataclass(frozen=True)
@@ -90,16 +91,22 @@ class LockstepClient:
     ``wait_tick`` raise SimulationEnded.
 
     timeout_s bounds each wait for SITL (None: wait forever); connect_timeout_s bounds
-    the connection attempts made while SITL is not listening yet.
+    the connection attempts made while SITL is not listening yet.  ``carried``: {device: port}
+    of the devices whose bytes travel inside the frames (params/lockstep_port.py, protocol v2):
+    each TICK's bytes are delivered into their ports before ``wait_tick`` returns, and what the
+    program wrote into them goes out with ``done`` (whose counts for them must match).
     """
 
     def __init__(self, address: Address, name: str, rate_hz: int, reads: Sequence[str] = (),
                  writes: Sequence[str] = (), timeout_s: Optional[float] = 60.0,
-                 connect_timeout_s: float = 10.0) -> None:
+                 connect_timeout_s: float = 10.0, carried: Mapping[str, CarriedPort] = {}) -> None:
         self.name, self.rate_hz = name, rate_hz
         self.reads, self.writes = tuple(reads), tuple(writes)
+        # the devices whose bytes ride in the frames (params/lockstep_port.py), by their place in the lists
+        self._carry_reads = [(i, carried[d]) for i, d in enumerate(self.reads) if d in carried]
+        self._carry_writes = [(j, carried[d]) for j, d in enumerate(self.writes) if d in carried]
         try:
-            hello = wire.encode_hello(name, rate_hz, self.reads, self.writes)
+            hello = wire.encode_hello(name, rate_hz, self.reads, self.writes, tuple(carried))
         except wire.WireError as exc:
             raise ValueError(str(exc)) from None
         self._sock = _connect(address, time.monotonic() + connect_timeout_s)
@@ -159,6 +166,13 @@ class LockstepClient:
         if len(frame.counts) != len(self.reads):
             raise LockstepError(f"TICK carries {len(frame.counts)} read counts, "
                                 f"{self.name!r} reads {len(self.reads)} devices")
+        if len(frame.data) != sum(frame.counts[i] for i, _ in self._carry_reads):
+            raise LockstepError(f"TICK seq {frame.seq} carries {len(frame.data)} device bytes, its counts say "
+                                f"{sum(frame.counts[i] for i, _ in self._carry_reads)}")
+        at = 0
+        for i, port in self._carry_reads:
+            port.deliver(frame.data[at:at + frame.counts[i]])
+            at += frame.counts[i]
         self._tick = Tick(frame.seq, frame.t_ns, dict(zip(self.reads, frame.counts)))
         self._answered = False
         return self._tick
@@ -171,7 +185,17 @@ class LockstepClient:
         unknown = set(written) - set(self.writes)
         if unknown:
             raise ValueError(f"{self.name!r} does not write {sorted(unknown)} (writes {list(self.writes)})")
-        frame = wire.encode_done(self._tick.seq, self._tick.t_ns, [written.get(d, 0) for d in self.writes])
+        counts = [written.get(d, 0) for d in self.writes]
+        data = []
+        for j, port in self._carry_writes:
+            data.append(port.take())
+            if counts[j] != len(data[-1]):
+                raise LockstepError(f"{self.name!r} reports {counts[j]} bytes written into {port.device!r}, "
+                                    f"which carries {len(data[-1])}")
+        try:
+            frame = wire.encode_done(self._tick.seq, self._tick.t_ns, counts, b"".join(data))
+        except wire.WireError as exc:
+            raise LockstepError(f"DONE for seq {self._tick.seq}: {exc}") from None
         try:
             self._sock.sendall(frame)
         except OSError as exc:

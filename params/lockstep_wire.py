@@ -14,7 +14,7 @@ import struct
 from dataclasses import dataclass
 from typing import Sequence, Union
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 MAGIC = b"ARCL"
 DEFAULT_PORT = 4560
 
@@ -55,10 +55,12 @@ class RefuseFrame:
 @dataclass(frozen=True)
 class TickFrame:
     """Run cycle ``seq`` at sim time ``t_ns``; ``counts[i]`` bytes were delivered
-    into the i-th device of the HELLO's read list since the previous tick."""
+    into the i-th device of the HELLO's read list since the previous tick; ``data``: the
+    bytes of the carried read devices, in read-list order (b"" when none is carried)."""
     seq: int
     t_ns: int
     counts: tuple[int, ...]
+    data: bytes = b""
 
 
 @dataclass(frozen=True)
@@ -92,29 +94,36 @@ def _name_list(names: Sequence[str], what: str) -> bytes:
 
 
 def encode_hello(name: str, rate_hz: int, reads: Sequence[str], writes: Sequence[str],
-                 version: int = PROTOCOL_VERSION) -> bytes:
+                 carried: Sequence[str] = (), version: int = PROTOCOL_VERSION) -> bytes:
     """HELLO: register participant ``name`` ticking at the integer ``rate_hz``, reading
-    the devices ``reads`` and writing ``writes`` (their order fixes the count order).
+    the devices ``reads`` and writing ``writes`` (their order fixes the count order);
+    ``carried``: those of them whose bytes travel inside the TICKs and DONEs (v2).
 
     Magic, version and name come first and keep their place in every protocol
     version, so SITL can name a participant whose version it refuses."""
+    stray = set(carried) - set(reads) - set(writes)
+    if stray:
+        raise WireError(f"carried devices {sorted(stray)} are neither read nor written")
     if isinstance(rate_hz, bool) or not isinstance(rate_hz, int) or not 1 <= rate_hz <= _MAX_U32:
         raise WireError(f"rate_hz must be an integer in 1..{_MAX_U32}, got {rate_hz!r}")
     if not 0 <= version <= 0xFFFF:
         raise WireError(f"protocol version must fit u16, got {version}")
     payload = (_MAGIC_VERSION.pack(MAGIC, version) + _short_string(name, "participant name")
-               + _U32.pack(rate_hz) + _name_list(reads, "read") + _name_list(writes, "write"))
+               + _U32.pack(rate_hz) + _name_list(reads, "read") + _name_list(writes, "write")
+               + _name_list(carried, "carried"))
     return _frame(HELLO, payload)
 
 
-def encode_done(seq: int, t_ns: int, counts: Sequence[int]) -> bytes:
+def encode_done(seq: int, t_ns: int, counts: Sequence[int], data: bytes = b"") -> bytes:
     """DONE: cycle ``seq`` at ``t_ns`` finished; ``counts[i]`` bytes were written into
-    the i-th device of the HELLO's write list during it."""
+    the i-th device of the HELLO's write list during it; ``data``: the bytes of the carried
+    write devices, in write-list order."""
     if not 0 <= seq <= _MAX_U32 or not 0 <= t_ns <= _MAX_U64:
         raise WireError(f"seq {seq} / t_ns {t_ns} out of range")
     if len(counts) > _MAX_U8 or any(not 0 <= c <= _MAX_U32 for c in counts):
         raise WireError(f"byte counts must be at most 255 values in 0..{_MAX_U32}, got {list(counts)}")
-    return _frame(DONE, _SEQ_TIME_N.pack(seq, t_ns, len(counts)) + struct.pack(f"<{len(counts)}I", *counts))
+    return _frame(DONE, _SEQ_TIME_N.pack(seq, t_ns, len(counts)) + struct.pack(f"<{len(counts)}I", *counts)
+                  + bytes(data))
 
 
 def _decode_string(body: memoryview, at: int, size_len: int, what: str) -> tuple[str, int]:
@@ -135,9 +144,10 @@ def _decode_body(kind: int, body: memoryview) -> Frame:
         if len(body) < _SEQ_TIME_N.size:
             raise WireError(f"TICK of {len(body)} bytes is shorter than its fixed part")
         seq, t_ns, n = _SEQ_TIME_N.unpack_from(body)
-        if len(body) != _SEQ_TIME_N.size + 4 * n:
+        end = _SEQ_TIME_N.size + 4 * n
+        if len(body) < end:
             raise WireError(f"TICK announces {n} counts but carries {len(body) - _SEQ_TIME_N.size} bytes")
-        return TickFrame(seq, t_ns, struct.unpack_from(f"<{n}I", body, _SEQ_TIME_N.size))
+        return TickFrame(seq, t_ns, struct.unpack_from(f"<{n}I", body, _SEQ_TIME_N.size), bytes(body[end:]))
     if kind == WELCOME:
         if len(body) != 2:
             raise WireError(f"WELCOME must carry 2 bytes, got {len(body)}")

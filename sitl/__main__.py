@@ -8,6 +8,7 @@ link statistics).
 
 examples:
   python -m sitl --scene open --run runs/demo --duration 10 --wait firmware ground
+  python -m sitl --scene open --run runs/demo --duration 10 --carry      # device bytes in the lockstep frames
   python -m sitl --scene tunnel --run runs/t --duration 30 --gui --realtime 1
   python -m sitl --vehicle quad --rig iiwa14 --rotor-fault 1,0.5,2 --run runs/r --duration 5 --wait firmware ground rig
 """
@@ -90,6 +91,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--realtime", type=float, default=0.0,
                     help="real-time mode at this factor (0: lockstep, as fast as the programs allow)")
     ap.add_argument("--bus", default=bus.DEFAULT_ENDPOINT, help="Zenoh endpoint the world listens on")
+    ap.add_argument("--carry", action="store_true",
+                    help="lockstep: carry the devices' bytes in the lockstep frames instead of ptys (sitl/carrier.py; "
+                         "the programs are given lockstep:<device> paths)")
     ap.add_argument("--wait", nargs="*", default=["firmware", "ground"], help="lockstep participants")
     ap.add_argument("--recorders", nargs="*", default=[],
                     help="bus recorders (the logger) to wait for before anything is published: each declares "
@@ -110,6 +114,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fault", action="append", default=[], metavar="NAME@T[,key=value]",
                     help=f"inject a fault at T s of sim time (repeatable; docs/faults.md): {', '.join(FAULTS)}")
     args = ap.parse_args(argv)
+    if args.carry and args.realtime > 0.0:
+        ap.error("--carry carries the devices in the lockstep frames: it needs lockstep (--realtime 0)")
 
     from .lockstep import LockstepError
 
@@ -128,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         x0, y0 = args.start
         cfg = WorldConfig(vehicle=vehicle, sensors=sensors, links=links, scene=scene, seed=args.seed,
                           physics_hz=args.physics_hz, gui=args.gui, lockstep=args.realtime <= 0.0,
-                          realtime_factor=args.realtime or 1.0, bus_listen=args.bus,
+                          realtime_factor=args.realtime or 1.0, bus_listen=args.bus, carry=args.carry,
                           dev_dir=args.run / "dev", start_position=(x0, y0, 0.0),
                           with_manipulator=args.manipulator, planned_contacts=tuple(args.planned), wind_mean=args.wind,
                           wind_gust_std=args.gust, maestro=maestro,

@@ -23,6 +23,7 @@ import numpy as np
 
 from params.loader import Tree
 
+from .carrier import CarriedEndpoint
 from .link_models import LinkModel, UartWire, XBeeRadio, _time
 from .pty import PtyEndpoint
 
@@ -150,13 +151,20 @@ class DeviceLink:
 
 # --------------------------------------------------------------------------- from a links file
 def open_radio(links: Tree, rng: np.random.Generator,
-               symlinks: tuple[str | Path | None, str | Path | None] = (None, None)) -> Link:
-    """The ground (a) <-> firmware (b) radio of a links file; each direction its own child RNG."""
+               symlinks: tuple[str | Path | None, str | Path | None] = (None, None), carried: bool = False) -> Link:
+    """The ground (a) <-> firmware (b) radio of a links file; each direction its own child RNG.
+    ``carried``: both ends are device ``radio`` carried in the lockstep frames (sitl/carrier.py), no ptys."""
     up, down = rng.spawn(2)
-    return Link.open(XBeeRadio.from_params(links.radio, up), XBeeRadio.from_params(links.radio, down),
-                     symlinks)
+    models = XBeeRadio.from_params(links.radio, up), XBeeRadio.from_params(links.radio, down)
+    if carried:
+        return Link(CarriedEndpoint("radio"), CarriedEndpoint("radio"), *models)
+    return Link.open(*models, symlinks)
 
 
-def open_device(uart: Tree, symlink: str | Path | None = None) -> DeviceLink:
-    """A device on a plain UART section of a links file (``flight_controller``, ``actuators``)."""
-    return DeviceLink.open(UartWire.from_params(uart), UartWire.from_params(uart), symlink)
+def open_device(uart: Tree, symlink: str | Path | None = None, carried_as: str | None = None) -> DeviceLink:
+    """A device on a plain UART section of a links file (``flight_controller``, ``actuators``);
+    ``carried_as``: the device's name in the lockstep frames that carry it instead of a pty."""
+    models = UartWire.from_params(uart), UartWire.from_params(uart)
+    if carried_as is not None:
+        return DeviceLink(CarriedEndpoint(carried_as), *models)
+    return DeviceLink.open(*models, symlink)

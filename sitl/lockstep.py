@@ -1,4 +1,4 @@
-"""SITL lockstep: SITL owns time and hands it to the participant programs.
+"""SITL lockstep: SITL owns time and hands it to the participant programs (docs/lockstep.md).
 
 SITL keeps an integer nanosecond clock.  A participant at rate R (firmware 300 Hz,
 ground 120 Hz, ...) has its n-th tick at ``tick_time_ns(n, R) = round(n*1e9/R)``;
@@ -6,20 +6,13 @@ rates need not divide each other, ticks are scheduled by time.  For each tick SI
 sends TICK(seq, t_ns, bytes delivered into each device the participant reads) and
 waits for DONE(seq, t_ns, bytes written into each device it writes); sim time moves
 on only when every participant due at the current time has answered.  A participant
-that stops answering or disconnects raises ParticipantLost naming it.
+that stops answering or disconnects raises ParticipantLost naming it.  Devices SITL
+:meth:`~LockstepServer.carry` s ride inside the frames themselves (sitl/carrier.py).
 
-``tick_all`` does both halves at once.  A caller that knows when a participant's output
-is first needed may split them: ``begin_ticks`` sends the TICKs and ``collect`` waits for
-the DONEs, so that the simulation works on (physics, sensors) while the participants
-compute.  The participant sees the same TICKs either way; it is the caller's duty to
-change nothing the participant reads before collecting it (sitl/world.py collects each
-before the first instant its bytes could be delivered).
-
-This module is SITL's server of the protocol in docs/lockstep.md; its frames are
-sitl/lockstep_codec.py's (SITL's own codec).  In real-time mode the world paces
-itself with sitl/pacer.py instead.
-
-The loop that drives it: docs/lockstep.md.
+``tick_all`` does both halves at once; a caller that knows when a participant's output
+is first needed splits them (``begin_ticks``, later ``collect``) and works on meanwhile,
+changing nothing the participant reads before collecting it (sitl/handoff.py).  The
+frames are sitl/lockstep_codec.py's (SITL's own codec); real time paces with sitl/pacer.py.
 """
 from __future__ import annotations
 
@@ -34,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import Iterable, Mapping, Optional, Sequence, Union
 
 from . import lockstep_codec as codec
+from .carrier import Carriage
 
 DEFAULT_PORT = 4560
 
@@ -88,6 +82,7 @@ class _Link:
     participant: Participant
     sock: socket.socket
     tick: struct.Struct
+    carriage: Carriage                           # its devices carried in the frames (sitl/carrier.py)
     buf: bytearray = field(default_factory=bytearray)
     deadline: float = 0.0
     lost: bool = False
@@ -120,6 +115,11 @@ class LockstepServer:
         self._shutdown_sent = False
         self.expendable: set[str] = set()
         self.dropped: dict[str, str] = {}   # name -> why, of the expendable participants lost
+        self._carries: dict[str, Mapping] = {}
+
+    def carry(self, name: str, endpoints: Mapping) -> None:
+        """Carry ``name``'s {device: sitl.carrier.CarriedEndpoint} in its frames (its HELLO must agree)."""
+        self._carries[name] = dict(endpoints)
 
     # setup
     def start(self) -> None:
@@ -214,7 +214,9 @@ class LockstepServer:
             log.warning("dropped a lockstep connection that is not a participant: %s", exc)
             sock.close()
             return True
-        reason = codec.refusal(hello, expected, self._links.keys()) or ("sent data after HELLO" if end != len(buf) else None)
+        carries = self._carries.get(hello.name, {})
+        reason = (codec.refusal(hello, expected, self._links.keys(), carries.keys())
+                  or ("sent data after HELLO" if end != len(buf) else None))
         if reason:
             try:
                 sock.sendall(codec.encode_refuse(reason))
@@ -224,7 +226,8 @@ class LockstepServer:
             raise ParticipantRefused(f"refused lockstep participant {hello.name!r}: {reason}")
         participant = Participant(hello.name, hello.rate_hz, hello.reads, hello.writes)
         sock.sendall(codec.encode_welcome())
-        self._links[hello.name] = _Link(participant, sock, codec.tick_struct(len(hello.reads)))
+        self._links[hello.name] = _Link(participant, sock, codec.tick_struct(len(hello.reads)),
+                                        Carriage(carries, hello.reads, hello.writes))
         log.info("lockstep participant %r registered at %d Hz (reads %s, writes %s)",
                  hello.name, hello.rate_hz, list(hello.reads), list(hello.writes))
         return True
@@ -342,11 +345,12 @@ class LockstepServer:
         unknown = set(counts) - set(p.reads)
         if unknown:
             raise LockstepError(f"participant {p.name!r} does not read {sorted(unknown)} (reads {list(p.reads)})")
+        data = link.carriage.tick_data(counts)   # ValueError: the caller's counts are not the bytes carried
         link.awaiting = (p.next_seq, t_ns)
         if link.buf:
             self._lose(link, "broke the protocol", f"sent {len(link.buf)} bytes before TICK seq {p.next_seq}")
-        frame = link.tick.pack(link.tick.size - 2, codec.TICK, p.next_seq, t_ns, len(p.reads),
-                               *(counts.get(dev, 0) for dev in p.reads))
+        frame = link.tick.pack(link.tick.size - 2 + len(data), codec.TICK, p.next_seq, t_ns, len(p.reads),
+                               *(counts.get(dev, 0) for dev in p.reads)) + data
         try:
             link.sock.sendall(frame)
         except OSError as exc:
@@ -371,7 +375,7 @@ class LockstepServer:
                 return None
             if kind != codec.DONE:
                 raise codec.Malformed(f"frame type 0x{kind:02x} instead of DONE")
-            done_seq, done_t, counts = codec.decode_done(body)
+            done_seq, done_t, counts, data = codec.decode_done(body)
         except codec.Malformed as exc:
             self._lose(link, "broke the protocol", str(exc))
         del link.buf[:end]
@@ -381,6 +385,10 @@ class LockstepServer:
         if len(counts) != len(p.writes):
             self._lose(link, "broke the protocol",
                        f"{len(counts)} write counts for {len(p.writes)} written devices")
+        try:
+            link.carriage.done_data(counts, data)
+        except ValueError as exc:
+            self._lose(link, "broke the protocol", str(exc))
         link.awaiting = None
         return dict(zip(p.writes, counts))
 

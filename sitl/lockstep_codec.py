@@ -15,7 +15,7 @@ import struct
 from dataclasses import dataclass
 from typing import Optional
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 MAGIC = b"ARCL"
 
 HELLO, WELCOME, REFUSE, TICK, DONE, SHUTDOWN = 0x01, 0x02, 0x03, 0x10, 0x11, 0x20
@@ -88,6 +88,7 @@ class Hello:
     rate_hz: int
     reads: tuple[str, ...]
     writes: tuple[str, ...]
+    carried: tuple[str, ...] = ()   # devices whose bytes ride in the TICKs and DONEs
 
 
 def decode_hello(body: bytes) -> Hello:
@@ -105,7 +106,7 @@ def decode_hello(body: bytes) -> Hello:
     (rate_hz,) = _U32.unpack_from(body, at)
     lists = []
     at += 4
-    for what in ("read", "write"):
+    for what in ("read", "write", "carried"):
         if at >= len(body):
             raise Malformed(f"HELLO truncated before the {what} list")
         count, at = body[at], at + 1
@@ -116,20 +117,23 @@ def decode_hello(body: bytes) -> Hello:
         lists.append(tuple(names))
     if at != len(body):
         raise Malformed("HELLO has trailing bytes")
-    return Hello(version, name, rate_hz, lists[0], lists[1])
+    return Hello(version, name, rate_hz, *lists)
 
 
-def decode_done(body: bytes) -> tuple[int, int, tuple[int, ...]]:
+def decode_done(body: bytes) -> tuple[int, int, tuple[int, ...], bytes]:
+    """(seq, t_ns, counts, the carried devices' bytes after the counts)."""
     if len(body) < _SEQ_TIME_N.size:
         raise Malformed("DONE too short")
     seq, t_ns, n = _SEQ_TIME_N.unpack_from(body)
-    if len(body) != _SEQ_TIME_N.size + 4 * n:
+    end = _SEQ_TIME_N.size + 4 * n
+    if len(body) < end:
         raise Malformed(f"DONE announces {n} counts, carries {len(body) - _SEQ_TIME_N.size} bytes")
-    return seq, t_ns, struct.unpack_from(f"<{n}I", body, _SEQ_TIME_N.size)
+    return seq, t_ns, struct.unpack_from(f"<{n}I", body, _SEQ_TIME_N.size), body[end:]
 
-def refusal(hello: Hello, expected, registered) -> str | None:
+def refusal(hello: Hello, expected, registered, carries=frozenset()) -> str | None:
     """Why SITL refuses ``hello`` (None: it registers): its protocol version, a name not in
-    ``expected`` or already in ``registered``, a zero rate, a device named twice."""
+    ``expected`` or already in ``registered``, a zero rate, a device named twice, or carried
+    devices other than ``carries`` (those SITL carries in this participant's frames)."""
     if hello.version != PROTOCOL_VERSION:
         return f"it speaks lockstep protocol v{hello.version}, this SITL speaks v{PROTOCOL_VERSION}"
     if hello.name not in expected:
@@ -141,4 +145,8 @@ def refusal(hello: Hello, expected, registered) -> str | None:
     for what, names in (("read", hello.reads), ("write", hello.writes)):
         if len(set(names)) != len(names):
             return f"duplicate {what} device names {list(names)}"
+    if set(hello.carried) != set(carries):
+        return (f"it carries {sorted(hello.carried) or 'no devices'} in its lockstep frames, this SITL carries "
+                f"{sorted(carries) or 'none'} for it (start the world with --carry and the program with "
+                f"lockstep:<device> paths, or neither)")
     return None

@@ -165,6 +165,8 @@ class PtyPoller:
 
     def ready(self) -> frozenset:
         """The endpoints a read would return bytes from now (or report an error on)."""
+        if not self._by_fd:        # a world whose devices are all carried in the lockstep frames
+            return _NOTHING
         events = self._epoll.poll(0)
         return frozenset(self._by_fd[fd] for fd, _ in events) if events else _NOTHING
 

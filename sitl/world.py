@@ -63,7 +63,7 @@ from .latency import LatencyProbe
 from .lockstep import LockstepServer
 from .pacer import RealTimePacer
 from .payload import Magnet
-from .pty import PtyPoller
+from .pty import PtyEndpoint, PtyPoller
 from .rig.stage import RigStage
 from .scene import Scene, build_scene
 from .sensors import Ahrs, Mocap, Truth
@@ -89,6 +89,7 @@ class WorldConfig:
     realtime_factor: float = 1.0             # real-time mode: sim seconds per wall second
     lockstep_bind: object = ("127.0.0.1", 0)  # port 0: any free port
     lockstep_timeout_s: float = 5.0
+    carry: bool = False                      # lockstep: devices' bytes in the lockstep frames, no ptys (sitl/carrier.py)
     bus_listen: str = bus.DEFAULT_ENDPOINT
     dev_dir: Path | None = None              # symlinks dev/<name> to the pty paths, for people
     start_position: tuple = (0.0, 0.0, 0.0)  # body origin, {e}; z 0: standing on the ground
@@ -170,13 +171,15 @@ class World:
         if dev is not None:
             Path(dev).mkdir(parents=True, exist_ok=True)
         link = lambda name: (Path(dev) / name) if dev is not None else None  # noqa: E731
-        self.fc: DeviceLink = open_device(cfg.links.flight_controller, link("fc"))
+        carry = cfg.carry and cfg.lockstep
+        self.fc: DeviceLink = open_device(cfg.links.flight_controller, link("fc"), "fc" if carry else None)
         self._closers.append(self.fc.close)
-        self.actuators: DeviceLink = open_device(cfg.links.actuators, link("actuators"))
+        self.actuators: DeviceLink = open_device(cfg.links.actuators, link("actuators"), "actuators" if carry else None)
         self._closers.append(self.actuators.close)
-        self.radio: Link = open_radio(cfg.links, rng[3], (link("radio-ground"), link("radio-firmware")))
+        self.radio: Link = open_radio(cfg.links, rng[3], (link("radio-ground"), link("radio-firmware")), carry)
         self._closers.append(self.radio.close)
-        self._poller = PtyPoller([self.fc.endpoint, self.actuators.endpoint, self.radio.a, self.radio.b])
+        self._poller = PtyPoller([ep for ep in (self.fc.endpoint, self.actuators.endpoint, self.radio.a, self.radio.b)
+                                  if isinstance(ep, PtyEndpoint)])
         self._closers.append(self._poller.close)
 
         self.session = bus.open_session(listen=[cfg.bus_listen], connect=[], mode="peer")
@@ -194,6 +197,10 @@ class World:
             self.server = LockstepServer(cfg.lockstep_bind, timeout_s=cfg.lockstep_timeout_s)
             self.server.start()
             self._closers.append(self.server.close)
+            if carry:
+                self.server.carry("firmware", {"fc": self.fc.endpoint, "radio": self.radio.b,
+                                               "actuators": self.actuators.endpoint})
+                self.server.carry("ground", {"radio": self.radio.a})
         self.pacer = None if cfg.lockstep else RealTimePacer(cfg.realtime_factor)
         # bytes delivered into each participant's devices since its last tick
         self._pending = {"firmware": {"fc": 0, "radio": 0}, "ground": {"radio": 0, "mocap": 0}, "rig": {"arm": 0}}

@@ -23,6 +23,7 @@ from firmware.hal.clock import (Clock, LockstepClock, LockstepRefused, Monotonic
                                 SimulationEnded)
 from sitl import lockstep as sl
 from sitl import lockstep_codec as sc
+from sitl.carrier import Carriage, CarriedEndpoint
 from sitl.pacer import RealTimePacer
 
 ONE_S = 1_000_000_000
@@ -143,16 +144,16 @@ def test_tick_times_are_exact_and_coincide_across_rates():
 
 def test_the_two_codecs_agree_byte_for_byte():
     hello = wire.encode_hello("fw", 300, ["ahrs"], ["esc", "radio"])
-    assert hello.hex() == "1f0001" "4152434c" "0100" "026677" "2c010000" "01" "0461687273" \
-                          "02" "03657363" "05726164696f"   # the example in docs/lockstep.md
+    assert hello.hex() == "200001" "4152434c" "0200" "026677" "2c010000" "01" "0461687273" \
+                          "02" "03657363" "05726164696f" "00"   # the example in docs/lockstep.md
     kind, body, end = sc.split_frame(bytearray(hello))
     assert (kind, end) == (wire.HELLO, len(hello))
-    assert sc.decode_hello(body) == sc.Hello(1, "fw", 300, ("ahrs",), ("esc", "radio"))
+    assert sc.decode_hello(body) == sc.Hello(2, "fw", 300, ("ahrs",), ("esc", "radio"), ())
 
     done = wire.encode_done(370, 1_233_333_333, [4, 20])
     assert done.hex() == "160011" "72010000" "552c834900000000" "02" "04000000" "14000000"
     kind, body, _ = sc.split_frame(bytearray(done))
-    assert kind == wire.DONE and sc.decode_done(body) == (370, 1_233_333_333, (4, 20))
+    assert kind == wire.DONE and sc.decode_done(body) == (370, 1_233_333_333, (4, 20), b"")
 
     tick = sc.tick_struct(1)
     assert tick.pack(tick.size - 2, 0x10, 370, 1_233_333_333, 1, 17).hex() == \
@@ -165,14 +166,46 @@ def test_the_two_codecs_agree_byte_for_byte():
     while at < len(stream):
         frame, at = wire.decode_frame(stream, at)
         decoded.append(frame)
-    assert decoded == [wire.TickFrame(370, 1_233_333_333, (17, 0)), wire.WelcomeFrame(1),
-                       wire.RefuseFrame(1, "nope ✈"), wire.ShutdownFrame("end")]
+    assert decoded == [wire.TickFrame(370, 1_233_333_333, (17, 0)), wire.WelcomeFrame(2),
+                       wire.RefuseFrame(2, "nope ✈"), wire.ShutdownFrame("end")]
     for cut in range(len(frames[0])):                      # a partial frame is not a frame
         assert wire.decode_frame(frames[0][:cut]) == (None, 0)
     with pytest.raises(wire.WireError):
         wire.decode_frame(frames[0][:2] + b"\x77" + frames[0][3:])  # unknown type
     with pytest.raises(wire.WireError):
         wire.encode_hello("fw", 300, ["ahrs", "ahrs"], [])
+
+
+def test_the_two_codecs_agree_on_carried_bytes_byte_for_byte():
+    """The carried-devices examples of docs/lockstep.md: ``fw`` reads ``ahrs``, writes ``esc``, both carried."""
+    hello = wire.encode_hello("fw", 300, ["ahrs"], ["esc"], carried=["ahrs", "esc"])
+    assert hello.hex() == "230001" "4152434c" "0200" "026677" "2c010000" "01" "0461687273" \
+                          "01" "03657363" "02" "0461687273" "03657363"
+    kind, body, _ = sc.split_frame(bytearray(hello))
+    assert sc.decode_hello(body) == sc.Hello(2, "fw", 300, ("ahrs",), ("esc",), ("ahrs", "esc"))
+    with pytest.raises(wire.WireError):
+        wire.encode_hello("fw", 300, ["ahrs"], [], carried=["esc"])    # carried, but neither read nor written
+
+    ahrs, esc = CarriedEndpoint("ahrs"), CarriedEndpoint("esc")
+    carriage = Carriage({"ahrs": ahrs, "esc": esc}, ("ahrs",), ("esc",))
+    assert ahrs.write(b"abc") == 3
+    data = carriage.tick_data({"ahrs": 3})
+    tick = sc.tick_struct(1)
+    frame = tick.pack(tick.size - 2 + len(data), 0x10, 370, 1_233_333_333, 1, 3) + data
+    assert frame.hex() == "150010" "72010000" "552c834900000000" "01" "03000000" "616263"
+    assert wire.decode_frame(frame) == (wire.TickFrame(370, 1_233_333_333, (3,), b"abc"), len(frame))
+    with pytest.raises(ValueError):
+        carriage.tick_data({"ahrs": 1})                                 # a count that is not its bytes
+
+    done = wire.encode_done(370, 1_233_333_333, [2], b"\x84\x00")
+    assert done.hex() == "140011" "72010000" "552c834900000000" "01" "02000000" "8400"
+    kind, body, _ = sc.split_frame(bytearray(done))
+    seq, t_ns, counts, carried = sc.decode_done(body)
+    assert (seq, t_ns, counts, carried) == (370, 1_233_333_333, (2,), b"\x84\x00")
+    carriage.done_data(counts, carried)
+    assert esc.read_exact(2) == b"\x84\x00"
+    with pytest.raises(ValueError):
+        carriage.done_data((3,), carried)                               # fewer bytes than counted
 
 
 def test_one_participant_gets_exactly_300_ticks_in_one_second(server, spawn, tmp_path):
@@ -344,10 +377,10 @@ def test_a_version_mismatch_is_refused_with_both_versions(server):
     with socket.create_connection(server.address, timeout=5) as raw:
         raw.sendall(wire.encode_hello("firmware", 300, [], [], version=wire.PROTOCOL_VERSION + 1))
         with pytest.raises(sl.ParticipantRefused,
-                           match=r"'firmware': it speaks lockstep protocol v2, this SITL speaks v1"):
+                           match=r"'firmware': it speaks lockstep protocol v3, this SITL speaks v2"):
             server.wait_for_participants(["firmware"], timeout_s=5)
         frame, _ = wire.decode_frame(raw.recv(4096))
-    assert frame == wire.RefuseFrame(1, "it speaks lockstep protocol v2, this SITL speaks v1")
+    assert frame == wire.RefuseFrame(2, "it speaks lockstep protocol v3, this SITL speaks v2")
 
 
 def test_the_client_reports_a_refusal_and_exits(server, spawn):

@@ -107,7 +107,8 @@ def test_a_second_transmitter_cannot_arm_kill_move_or_reparameterise_the_signed_
     out = tmp_path / "hover"
     tx = SecondTransmitter(out)
     tx.start()
-    summary = launch("hover", seed=2, duration=10.0, out=out, quiet=True)
+    # the radio on ptys (carry=False): the second transmitter writes into the ground's
+    summary = launch("hover", seed=2, duration=10.0, out=out, quiet=True, carry=False)
     tx.done.wait(10)
     assert tx.error is None, tx.error
     assert tx.volleys == VOLLEYS and sum(tx.sent.values()) == 3 + VOLLEYS * 12

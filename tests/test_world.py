@@ -112,6 +112,7 @@ class _Participant(threading.Thread):
         super().__init__(name=f"fake-{name}", daemon=True)
         self.address, self.pname, self.rate_hz = address, name, rate_hz
         self.reads, self.writes = reads, writes
+        self.carried: dict = {}    # {device: params.lockstep_port.CarriedPort} of a world that carries them
         self.registered = threading.Event()
         self.error: BaseException | None = None
         self.ended: str | None = None
@@ -120,7 +121,7 @@ class _Participant(threading.Thread):
     def run(self) -> None:
         try:
             client = LockstepClient(self.address, self.pname, self.rate_hz, self.reads, self.writes,
-                                    timeout_s=20.0)
+                                    timeout_s=20.0, carried=self.carried)
         except BaseException as exc:   # noqa: BLE001 - handed to the test
             self.error = exc
             return
@@ -204,12 +205,12 @@ class FakeFirmware(_Participant):
 # --- a world and a truth recorder ---------------------------------------------------
 
 def make_world(vehicle, tmp_path, *, seed: int = 1, lockstep: bool = True, gust: float = 0.3,
-               timeout_s: float = 5.0) -> World:
+               timeout_s: float = 5.0, carry: bool = False) -> World:
     cfg = WorldConfig(vehicle=vehicle, sensors=load_sensors("default"), links=load_links("default"),
                       scene=load_scene("open"), seed=seed, physics_hz=PHYSICS_HZ, lockstep=lockstep,
                       realtime_factor=1.0, lockstep_timeout_s=timeout_s,
                       bus_listen=f"tcp/127.0.0.1:{free_tcp_port()}", dev_dir=tmp_path / "dev",
-                      start_position=(0.0, 0.0, 1.0), wind_mean=(0.3, 0.0, 0.0), wind_gust_std=gust)
+                      start_position=(0.0, 0.0, 1.0), wind_mean=(0.3, 0.0, 0.0), wind_gust_std=gust, carry=carry)
     return World(cfg)
 
 

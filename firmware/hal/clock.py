@@ -110,14 +110,16 @@ class MonotonicClock(Clock):
 class LockstepClock(Clock):
     """Sim time from SITL: each cycle is one TICK of a :class:`params.lockstep_client.LockstepClient`.
 
-    Same arguments as the client; ``next_cycle`` waits for the TICK (its ``reads`` say
-    how many bytes to read from each device) and ``end_cycle`` answers DONE.
+    Same arguments as the client (``carried``: the ports of params/lockstep_port.py whose bytes
+    ride in the frames); ``next_cycle`` waits for the TICK (its ``reads`` say how many bytes to
+    read from each device) and ``end_cycle`` answers DONE.
     """
 
     def __init__(self, address: Address, name: str, rate_hz: int, reads: Sequence[str] = (),
                  writes: Sequence[str] = (), timeout_s: Optional[float] = 60.0,
-                 connect_timeout_s: float = 10.0) -> None:
-        self.client = LockstepClient(address, name, rate_hz, reads, writes, timeout_s, connect_timeout_s)
+                 connect_timeout_s: float = 10.0, carried: Mapping = {}) -> None:
+        self.client = LockstepClient(address, name, rate_hz, reads, writes, timeout_s, connect_timeout_s,
+                                     carried)
         self.name, self.rate_hz = name, rate_hz
 
     def now(self) -> float:
