@@ -130,6 +130,7 @@ def _lockstep_participant_seeds() -> list[bytes]:
     tick = lockstep_codec.tick_struct(2)
     return [lockstep_codec.encode_welcome(), lockstep_codec.encode_refuse("not an expected participant"),
             tick.pack(tick.size - 2, lockstep_codec.TICK, 7, 10 ** 9, 2, 12, 0),
+            tick.pack(tick.size - 2 + 3, lockstep_codec.TICK, 7, 10 ** 9, 2, 3, 0) + b"\xfd\x09\x00",  # carried bytes
             lockstep_codec.encode_shutdown("the simulation ended"),
             lockstep_codec.tick_struct(0).pack(lockstep_codec.tick_struct(0).size - 2, lockstep_codec.TICK, 0, 0, 0)]
 
@@ -148,7 +149,7 @@ def _check_lockstep_participant(data: bytes) -> None:
         if isinstance(frame, lockstep_wire.TickFrame):
             n = len(frame.counts)
             again = lockstep_codec.tick_struct(n).pack(len(raw) - 2, lockstep_codec.TICK, frame.seq, frame.t_ns, n,
-                                                       *frame.counts)
+                                                       *frame.counts) + frame.data
         elif isinstance(frame, lockstep_wire.WelcomeFrame):
             again = lockstep_codec._frame(lockstep_codec.WELCOME, frame.version.to_bytes(2, "little"))
         elif isinstance(frame, lockstep_wire.RefuseFrame):
@@ -165,7 +166,10 @@ def _lockstep_server_seeds() -> list[bytes]:
     return [lockstep_wire.encode_hello("firmware", 300, ["radio", "fc"], ["radio", "actuators"]),
             lockstep_wire.encode_hello("ground", 120, ["radio", "mocap"], ["radio"]),
             lockstep_wire.encode_hello("logger", 1, [], []),
-            lockstep_wire.encode_done(5, 10 ** 9, [17, 0]), lockstep_wire.encode_done(0, 0, [])]
+            lockstep_wire.encode_hello("firmware", 300, ["fc", "radio"], ["actuators", "radio"],
+                                       carried=["fc", "radio", "actuators"]),
+            lockstep_wire.encode_done(5, 10 ** 9, [17, 0]), lockstep_wire.encode_done(0, 0, []),
+            lockstep_wire.encode_done(5, 10 ** 9, [2, 1], b"\x84\x00\xfd")]
 
 
 def _check_lockstep_server(data: bytes) -> None:
@@ -175,11 +179,12 @@ def _check_lockstep_server(data: bytes) -> None:
         if kind == lockstep_codec.HELLO:
             h = lockstep_codec.decode_hello(body)
             if h.version == lockstep_codec.PROTOCOL_VERSION and h.rate_hz > 0 and \
-                    len(set(h.reads)) == len(h.reads) and len(set(h.writes)) == len(h.writes):
-                assert lockstep_wire.encode_hello(h.name, h.rate_hz, h.reads, h.writes) == data[:end], h
+                    all(len(set(names)) == len(names) for names in (h.reads, h.writes, h.carried)) and \
+                    set(h.carried) <= set(h.reads) | set(h.writes):
+                assert lockstep_wire.encode_hello(h.name, h.rate_hz, h.reads, h.writes, h.carried) == data[:end], h
         elif kind == lockstep_codec.DONE:
-            seq, t_ns, counts = lockstep_codec.decode_done(body)
-            assert lockstep_wire.encode_done(seq, t_ns, counts) == data[:end]
+            seq, t_ns, counts, carried = lockstep_codec.decode_done(body)
+            assert lockstep_wire.encode_done(seq, t_ns, counts, carried) == data[:end]
     except lockstep_codec.Malformed:
         pass
 
