@@ -187,11 +187,8 @@ class World:
         self._closers.append(self.session.close)
         if self.rig is not None:
             self.rig.serve(self.session)
-        name = v.name
-        self._pub_mocap = bus.declare_publisher(self.session, name, bus.MOCAP_POSE)
-        self._pub_truth = bus.declare_publisher(self.session, name, bus.SIM_TRUTH)
-        self._pub_wrench = (bus.declare_publisher(self.session, name, bus.BOARD_WRENCH)
-                            if self.work is not None else None)
+        self._pub_mocap, self._pub_truth = self._pub(bus.MOCAP_POSE), self._pub(bus.SIM_TRUTH)
+        self._pub_wrench = self._pub(bus.BOARD_WRENCH) if self.work is not None else None
         self.camera = camera_feed(cfg, self.scene is not None, rng[6], self.session, self._closers)
 
         if cfg.lockstep:
@@ -203,8 +200,7 @@ class World:
                                                "actuators": self.actuators.endpoint})
                 self.server.carry("ground", {"radio": self.radio.a})
         self.pacer = None if cfg.lockstep else RealTimePacer(cfg.realtime_factor)
-        self._clock = None if cfg.lockstep else ClockPublisher(self.pacer, bus.declare_publisher(
-            self.session, name, bus.SIM_CLOCK))                       # paces, and says how (sim/clock)
+        self._clock = None if cfg.lockstep else ClockPublisher(self.pacer, self._pub(bus.SIM_CLOCK))
         # bytes delivered into each participant's devices since its last tick
         self._pending = {"firmware": {"fc": 0, "radio": 0}, "ground": {"radio": 0, "mocap": 0}, "rig": {"arm": 0}}
         # before these sim times (ns) nothing can happen: no sensor samples or releases, no
@@ -226,6 +222,9 @@ class World:
         self.mass_initial = self.plant.describe()["mass_kg"]
 
     # ------------------------------------------------------------------ wiring facts
+    def _pub(self, topic: str):
+        return bus.declare_publisher(self.session, self.cfg.vehicle.name, topic)
+
     @property
     def device_paths(self) -> dict[str, str]:
         """Paths the programs open: fc, actuators, radio-ground, radio-firmware."""
@@ -257,11 +256,9 @@ class World:
             self._wait_token(self.rig.wait_key(), "the rig program's", timeout_s)
 
     def _wait_token(self, key: str, whose: str, timeout_s: float) -> None:
-        deadline = time.monotonic() + timeout_s
-        while not list(self.session.liveliness().get(key, timeout=0.2)):
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"{whose} bus subscription did not appear within {timeout_s} s "
-                                   f"(is it connected to the bus at {self.cfg.bus_listen}?)")
+        if bus.wait_for_tokens(self.session, [key], timeout_s):
+            raise RuntimeError(f"{whose} bus subscription did not appear within {timeout_s} s "
+                               f"(is it connected to the bus at {self.cfg.bus_listen}?)")
 
     # ------------------------------------------------------------------ stepping
     def _sense(self, t_ns: int) -> None:

@@ -174,7 +174,8 @@ def test_in_real_time_the_ground_reads_the_worlds_clock_off_its_own(start):
     try:
         assert clock.start(2.0), "no sim/clock from the real-time world"
         time.sleep(2.0)
-        now, newest = clock.now(), arrivals[-1][1]
+        now, (arrived_ns, newest) = clock.now(), arrivals[-1]
+        since_newest = (time.monotonic_ns() - arrived_ns) * 1e-9
         lags_ms = [(mono * 1e-9 - clock.to_local(t)) * 1e3 for mono, t in list(arrivals)[-200:]]
     finally:
         clock.close()
