@@ -9,7 +9,8 @@ its middle is this family's (docs/vector_thrust.md says why the ARC runs here)::
               commanded since its capture (firmware/vt_predict.py),
               chi_d, chi_d', chi_d'' from the reference (constant acceleration since its time),
               B = VectorThrustARC (2.19)-(2.28); it adapts only while the ground says airborne and the
-              allocation did not saturate in the previous cycle (the wrench applied was then not B)
+              allocation did not saturate in the previous cycle (the wrench applied was then not B);
+              the wrench realised goes back to the ARC (its composite law models the torque applied)
     FAILSAFE: level at the yaw held when the uplink was lost, descending at FS_DESC_RATE: the same ARC with
               the position error held at zero and lambda' = (0, 0, climb) from the flight controller (the
               vehicle knows no position without the uplink); no climb rate: the vertical force in {e}
@@ -59,6 +60,7 @@ class VectorThrustFirmware(UplinkFirmware):
     # ------------------------------------------------------------------ set-up and parameters
     def _init_control(self, vehicle, gains, store: ParamStore, with_manipulator: bool) -> None:
         self.gains = gains.arc
+        self.wrench_lag_s = float(vehicle.rotors.time_constant)
         self.arc = self._new_arc()
         self._flown = False
         self.allocator = VectorThrustAllocator.from_vehicle(vehicle)
@@ -66,7 +68,7 @@ class VectorThrustFirmware(UplinkFirmware):
 
     def _new_arc(self) -> VectorThrustARC:
         """The ARC from the gains file, Theta_hat at its theta0, the live gains from the store."""
-        arc = VectorThrustARC.from_gains(self.gains, self.gains.theta0)
+        arc = VectorThrustARC.from_gains(self.gains, self.gains.theta0, self.wrench_lag_s, 1.0 / LOOP_HZ)
         g = vt_gains(self.store)
         arc.k1, arc.k2, arc.eps = np.asarray(g["k1"]), np.asarray(g["k2"]), g["eps"]
         return arc
@@ -112,6 +114,7 @@ class VectorThrustFirmware(UplinkFirmware):
         self.arms = np.concatenate([alloc.alpha, alloc.beta]).tolist()     # the servos slew themselves
         self.thrusts = alloc.thrust.tolist()
         self.saturated = alloc.saturated
+        self.arc.realised(alloc.wrench)
         self.predictor.record(now, rot_be(*eta), alloc.wrench[:3], float(self.arc.theta_hat[0]))
 
     def _failsafe_wrench(self, now: float, eta, omega, dt: float) -> tuple[np.ndarray, np.ndarray]:

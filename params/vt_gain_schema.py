@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .loader import ParamError, Qty, Str, Tree, load, resolve
+from .loader import Optional_, ParamError, Qty, Str, Tree, load, resolve
 
 VT_GAINS = {
     "schema": Str(choices=("arcflight.gains.vector_thrust/1",)),
@@ -25,6 +25,11 @@ VT_GAINS = {
         "theta0": Qty("1", -100.0, 100.0, shape=(10,)),
         "theta_min": Qty("1", -100.0, 100.0, shape=(10,)),
         "theta_max": Qty("1", -100.0, 100.0, shape=(10,)),
+        "composite": Optional_({          # firmware/control/vt_composite.py
+            "filter_rate": Qty("1/s", 0.01, 100.0),
+            "weight": Qty("1", 1e-6, 1e15),
+            "drag_gain": Qty("1", 1e-12, 1.0),
+        }),
     },
 }
 

@@ -37,12 +37,13 @@ START = {"position": (0.5, 0.5, 0.5), "eta": (0.5, 0.5, 0.5)}     # seed 2.5 ini
 
 
 def run(vehicle: str = "vt3", duration: float = 40.0, score_from: float = 10.0, noise: bool = True,
-        seed: int = 1, seed_start: bool = True) -> dict:
-    """Fly the spiral; ``seed_start`` from the seed's initial state, else on the reference."""
+        seed: int = 1, seed_start: bool = True, on_physics_step=None) -> dict:
+    """Fly the spiral; ``seed_start`` from the seed's initial state, else on the reference;
+    ``on_physics_step(plant)`` is called after every physics step (a test's probe)."""
     v = params.load_vehicle(vehicle)
     gains = load_vt_gains(vehicle).arc
     rng = np.random.default_rng(seed)
-    arc = VectorThrustARC.from_gains(gains, gains.theta0)
+    arc = VectorThrustARC.from_gains(gains, gains.theta0, wrench_lag_s=v.rotors.time_constant, period=1.0 / CONTROL_HZ)
     alloc = VectorThrustAllocator.from_vehicle(v)
     A2 = one_axis_matrix(alloc.geometry.positions, alloc.geometry.gamma, alloc.geometry.spin_dirs,
                          alloc.geometry.k) if v.geometry.arms == 3 else None
@@ -76,6 +77,7 @@ def run(vehicle: str = "vt3", duration: float = 40.0, score_from: float = 10.0, 
                          adapt_on=not saturated)          # frozen while the allocation saturates
             a = alloc.allocate(B)
             saturated = a.saturated
+            arc.realised(a.wrench)
             plant.command(a.thrust, a.alpha, a.beta)
             true_eta = euler_from_rot(rot_from_quat(s.quat))
             log["t"].append(t)
@@ -87,6 +89,8 @@ def run(vehicle: str = "vt3", duration: float = 40.0, score_from: float = 10.0, 
             log["saturated"].append(a.saturated)
             for _ in range(steps_per_control):
                 plant.step()
+                if on_physics_step is not None:
+                    on_physics_step(plant)
     t = np.array(log["t"])
     use = t >= score_from
     e_pos, e_att = np.array(log["e_pos"])[use], np.array(log["e_att"])[use]

@@ -11,6 +11,11 @@
     B_s2 = -min(h^2 / (4 eps), k_s2_max) s                              (2.25), capped per axis
     Theta_hat' = Proj(Gamma sigma),  sigma = Phi s = -Y(Z)^T s          (2.16), (2.26)
 
+With a ``composite`` estimator (firmware.control.vt_composite, the gains' ``arc.composite``) the
+adaptation is Slotine and Li's composite law instead: the same sigma with the least-squares gain
+P, plus the filtered torque prediction error (the inertia, which the tracking error alone does
+not find on the spiral); the caller then reports each cycle's realised wrench (:meth:`realised`).
+
 Far from the reference (the seed's start of 2.5 is 0.7 m and 0.5 rad off) the wrench this asks
 for is beyond the rotors' reach; so e enters s through sat(e) = clip(e, -e_max, e_max) (and
 its derivative, zero where it clips), which bounds the demanded approach speed to k1 e_max --
@@ -29,6 +34,7 @@ import math
 import numpy as np
 
 from firmware.control.projection import adapt
+from firmware.control.vt_composite import TorquePredictionError
 from firmware.control.vt_dynamics import regressor
 from firmware.frames import cross3, psi_inverse, psi_inverse_dot, psi_matrix, rot_be, wrap_pi
 
@@ -37,7 +43,7 @@ class VectorThrustARC:
     """One controller instance (it holds Theta_hat)."""
 
     def __init__(self, k1, k2, gamma, eps: float, k_s2_max, delta: float, theta0, theta_min, theta_max,
-                 e_max=None):
+                 e_max=None, composite: TorquePredictionError | None = None):
         self.k1, self.k2 = np.asarray(k1, float), np.asarray(k2, float)
         self.e_max = np.full(6, np.inf) if e_max is None else np.asarray(e_max, float)
         self.gamma = np.asarray(gamma, float)
@@ -45,13 +51,25 @@ class VectorThrustARC:
         self.k_s2_max = np.asarray(k_s2_max, float)
         self.theta_min, self.theta_max = np.asarray(theta_min, float), np.asarray(theta_max, float)
         self.theta_hat = np.clip(np.asarray(theta0, float), self.theta_min, self.theta_max)
+        self.composite = composite
         self.s = np.zeros(6)
         self.B = np.zeros(6)
 
     @classmethod
-    def from_gains(cls, gains, theta0) -> "VectorThrustARC":
+    def from_gains(cls, gains, theta0, wrench_lag_s: float = 0.0, period: float = 1.0 / 300.0) -> "VectorThrustARC":
+        """From the gains' ``arc`` section; ``wrench_lag_s`` is the rotors' time constant (the vehicle
+        file's ``rotors.time_constant``), ``period`` the loop's, both for the composite law."""
         g = gains
-        return cls(g.k1, g.k2, g.gamma, g.eps, g.k_s2_max, g.delta, theta0, g.theta_min, g.theta_max, g.e_max)
+        c = g.get("composite")
+        composite = None if c is None else TorquePredictionError(
+            g.gamma, c.drag_gain, c.filter_rate, c.weight, wrench_lag_s, period)
+        return cls(g.k1, g.k2, g.gamma, g.eps, g.k_s2_max, g.delta, theta0, g.theta_min, g.theta_max, g.e_max,
+                   composite)
+
+    def realised(self, wrench) -> None:
+        """The wrench the allocation realised for this cycle's B (the composite law's applied torque)."""
+        if self.composite is not None:
+            self.composite.realised(wrench)
 
     def step(self, position, eta, velocity_e, omega, chi_d, chi_d_dot, chi_d_ddot, dt: float,
              adapt_on: bool = True) -> np.ndarray:
@@ -81,7 +99,10 @@ class VectorThrustARC:
         h = float(np.sum((self.theta_max - self.theta_min) * np.sqrt((Y * Y).sum(0)))) + self.delta
         k_s2 = np.minimum(h * h / (4.0 * self.eps), self.k_s2_max)
         B = Y @ self.theta_hat - self.k2 * s - k_s2 * s                                 # (2.22), (2.24)
-        if adapt_on:
+        if self.composite is not None:
+            theta = self.composite.update(self.theta_hat, Y, Z, s, R, v_b, omega, dt, adapt_on)
+            self.theta_hat = np.clip(theta, self.theta_min, self.theta_max)
+        elif adapt_on:
             self.theta_hat = adapt(self.theta_hat, self.gamma, -(Y.T @ s), self.theta_min, self.theta_max, dt)
         self.s, self.B = s, B
         return B

@@ -14,7 +14,7 @@ arc:
   gamma:
     value: [0.1, 0.005, 0.005, 0.005, 1.0e-4, 5.0e-5, 5.0e-5, 1.0e-4, 5.0e-5, 1.0e-4]
     unit: "1"
-    source: "design choice, SI of Theta^2 / (W s): tuned on the full 40 s spiral from the seed's start (python -m tests.vt_spiral_harness): m within 0.4 % and r_g within 0.2 mm; the mass gain then lowered from 0.5 to 0.1 for the stack (make sitl VEHICLE=vt3 SCENARIO=spiral), where the mocap state is 20-30 ms old and its velocity filtered: at 0.5 the estimate oscillated by +-10 % at ~1.5 Hz, at 0.1 it settles within 0.2 % in 1 s of take-off and of the seed's step; the inertia gains are kept low because the spiral excites the inertia weakly and larger ones (up to 0.1) let the estimates drift to 45-55 % off, even on the ideal plant without noise (docs/vector_thrust.md)"
+    source: "design choice, SI of Theta^2 / (W s): tuned on the full 40 s spiral from the seed's start (python -m tests.vt_spiral_harness): m within 0.4 % and r_g within 0.2 mm; the mass gain then lowered from 0.5 to 0.1 for the stack (make sitl VEHICLE=vt3 SCENARIO=spiral), where the mocap state is 20-30 ms old and its velocity filtered: at 0.5 the estimate oscillated by +-10 % at ~1.5 Hz, at 0.1 it settles within 0.2 % in 1 s of take-off and of the seed's step; the inertia gains are kept low because the spiral excites the inertia weakly and larger ones (up to 0.1) let the estimates drift to 45-55 % off, even on the ideal plant without noise (docs/vector_thrust.md); with arc.composite below it is the composite law's initial gain P(0), the inertia then found by the torque prediction error"
   eps: {value: 5.0, unit: "1", source: "design choice, SI W: s^T B_s2 bound of (2.25)"}
   k_s2_max:
     value: [1.5, 1.5, 1.5, 0.12, 0.12, 0.2]
@@ -37,3 +37,7 @@ arc:
     value: [0.8, 0.05, 0.05, 0.05, 0.013, 0.003, 0.003, 0.013, 0.003, 0.026]
     unit: "1"
     source: "Omega_Theta of (2.15), as theta_min"
+  composite:   # Slotine-Li composite adaptation on the filtered torque prediction error (firmware/control/vt_composite.py)
+    filter_rate: {value: 1.0, unit: 1/s, source: "design choice: lambda_f of H = lambda_f/(s + lambda_f), twice the spiral's 0.5 rad/s; higher lets the rate noise bias the inertia low (errors in variables: 20 % at 10 rad/s)"}
+    weight: {value: 1.0e+6, unit: "1", source: "design choice, SI 1/(N^2 m^2 s): rho = 1/sigma^2 with sigma 1e-3 N m, the torque the regressor leaves unexplained on the plant (tests/test_vt_composite.py)"}
+    drag_gain: {value: 1.0e-4, unit: "1", source: "design choice, SI (N s)^2/(W s): initial gain of d = c r_g, the drag torque's parameter (c ~ 0.08 N s/m, r_g ~ 0.05 m)"}

@@ -15,7 +15,7 @@ arc:
   gamma:
     value: [0.4, 0.01, 0.01, 0.01, 2.0e-4, 1.0e-4, 1.0e-4, 2.0e-4, 1.0e-4, 2.0e-4]
     unit: "1"
-    source: "design choice, SI of Theta^2 / (W s): vt3's scaled by the mass ratio squared (Theta and its regressor both scale with the vehicle); the mass gain then 1.0 -> 0.4 for the stack, as vt3's was lowered (its state is 20-30 ms old there): at 1.0 the 4 s stack spiral ended 9.7 % heavy with position RMS 16.8 mm, at 0.4 within 0.02 % and 2.7 mm (harness: 0.13 %, 2.1 mm)"
+    source: "design choice, SI of Theta^2 / (W s): vt3's scaled by the mass ratio squared (Theta and its regressor both scale with the vehicle); the mass gain then 1.0 -> 0.4 for the stack, as vt3's was lowered (its state is 20-30 ms old there): at 1.0 the 4 s stack spiral ended 9.7 % heavy with position RMS 16.8 mm, at 0.4 within 0.02 % and 2.7 mm (harness: 0.13 %, 2.1 mm); with arc.composite below it is the composite law's initial gain P(0), the inertia then found by the torque prediction error"
   eps: {value: 10.0, unit: "1", source: "design choice, SI W: s^T B_s2 bound of (2.25) (twice vt3's, for twice the mass)"}
   k_s2_max:
     value: [3.0, 3.0, 3.0, 0.18, 0.18, 0.3]
@@ -38,3 +38,7 @@ arc:
     value: [1.6, 0.1, 0.1, 0.1, 0.02, 0.005, 0.005, 0.02, 0.005, 0.036]
     unit: "1"
     source: "Omega_Theta of (2.15), as theta_min"
+  composite:   # Slotine-Li composite adaptation on the filtered torque prediction error (firmware/control/vt_composite.py)
+    filter_rate: {value: 1.0, unit: 1/s, source: "design choice: lambda_f of H = lambda_f/(s + lambda_f), twice the spiral's 0.5 rad/s; higher lets the rate noise bias the inertia low (errors in variables: 20 % at 10 rad/s)"}
+    weight: {value: 1.0e+6, unit: "1", source: "design choice, SI 1/(N^2 m^2 s): rho = 1/sigma^2 with sigma 1e-3 N m, the torque the regressor leaves unexplained on the plant (tests/test_vt_composite.py)"}
+    drag_gain: {value: 1.0e-4, unit: "1", source: "design choice, SI (N s)^2/(W s): initial gain of d = c r_g, the drag torque's parameter (c ~ 0.08 N s/m, r_g ~ 0.05 m)"}
