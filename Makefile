@@ -57,8 +57,9 @@ experiments: $(STAMP)
 	$(PY) -m pytest -q tests/experiments/chapter5_by_hand.py
 	@echo "== vt3 by MAVSDK and a GCS, the ground killed in flight, a kill: in real time (needs a machine that keeps up)"
 	$(PY) -m pytest -q tests/experiments/vt3_operators_by_hand.py
-	@echo "== vt3 spiral (seed 2.5)"
+	@echo "== vt3 and vt6 spirals (seed 2.5)"
 	$(PY) -m ground sitl --vehicle vt3 --scenario spiral --seed $(SEED)
+	$(PY) -m ground sitl --vehicle vt6 --scenario spiral --seed $(SEED)
 	@echo "== drill-vision, one flight with its figures checked; HIL on SITL's own ptys"
 	$(PY) -m pytest -q tests/experiments/drill_vision_one_flight.py tests/experiments/hil_direct.py
 	@echo "== the fault-injection matrix (docs/faults.md): runs/faults/results.md"

@@ -133,3 +133,18 @@ def test_twenty_seconds_of_the_spiral_bring_the_inertia_within_ten_percent(vehic
     assert abs(r["mass_estimate_kg"] - r["mass_true_kg"]) <= 0.02 * r["mass_true_kg"]
     assert r["com_error_m"] <= 0.005
     assert r["saturated_fraction_scored"] == 0.0
+
+
+def test_a_non_finite_sample_leaves_the_estimate_and_the_gain_as_they_were_and_the_next_one_counts():
+    est = TorquePredictionError(np.full(10, 1e-4), 1e-4, filter_rate=1.0, weight=1e6, lag_s=0.02, period=1 / 300,
+                                hold_s=0.0)
+    theta = np.array([0.5, 0.01, 0.01, 0.0, 0.008, 0.0, 0.0, 0.008, 0.0, 0.016])
+    R, v, w = rot_be(0.1, 0.2, 0.3), np.array([0.3, 0.1, 0.0]), np.array([0.2, -0.1, 0.3])
+    Y = regressor(np.zeros(6), R, v, w)
+    theta = est.update(theta, Y, np.zeros(6), np.zeros(6), R, v, w, 1 / 300, True)
+    P = est.P.copy()
+    out = est.update(theta, Y, np.zeros(6), np.zeros(6), R, v, np.array([np.nan, 0.0, 0.0]), 1 / 300, True)
+    np.testing.assert_array_equal(out, theta)
+    np.testing.assert_array_equal(est.P, P)
+    after = est.update(theta, Y, np.zeros(6), np.zeros(6), R, v, w, 1 / 300, True)     # the filters restarted
+    assert np.all(np.isfinite(after)) and np.all(np.isfinite(est.P)) and not np.array_equal(est.P, P)

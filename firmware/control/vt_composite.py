@@ -120,10 +120,12 @@ class TorquePredictionError:
             self.drag = phi[N_THETA:]
             return phi[:N_THETA]
         PW = self.P @ W.T
-        S = np.eye(3) / (self.weight * dt) + W @ PW
+        S = np.eye(3) / (self.weight * dt) + W @ PW                # positive definite: I / (rho dt) > 0
         P = self.P - PW @ np.linalg.solve(S, PW.T)
-        self.P = P = 0.5 * (P + P.T)
-        self.eps = W @ phi - tau_f
-        phi = phi - P @ (np.concatenate([Y.T @ s, np.zeros(3)]) * dt + W.T @ self.eps * (self.weight * dt))
-        self.drag = phi[N_THETA:]
+        eps = W @ phi - tau_f
+        phi = phi - P @ (np.concatenate([Y.T @ s, np.zeros(3)]) * dt + W.T @ eps * (self.weight * dt))
+        if not (np.all(np.isfinite(phi)) and np.all(np.isfinite(P))):
+            self._adapting = False    # a non-finite sample changes nothing; the filters restart next cycle
+            return theta_hat
+        self.P, self.eps, self.drag = 0.5 * (P + P.T), eps, phi[N_THETA:]
         return phi[:N_THETA]
