@@ -7,16 +7,14 @@
 * The estimator on exact data (the independent scalar rows of tests/reference/vector_thrust_body.py,
   the torque applied through the rotors' lag, a drag torque S(v) d): it recovers Theta's torque
   entries and d.
-* Closed loop (tests/vt_spiral_harness.py, noise and lags on): 20 s of the spiral from the
-  seed's start bring the inertia moments within the issue's 10 % (the direct law left them near
-  their 15 % low start), with the tracking, mass and r_g aims kept.
+* Closed loop: tests/test_vt_closed_loop.py (20 s of the spiral from the seed's start, noise and
+  lags on: the inertia moments within the issue's 10 %, with the tracking, mass and r_g aims).
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-import pytest
 
 import params
 from firmware.control.vt_composite import TorquePredictionError
@@ -120,19 +118,6 @@ def test_the_composite_estimate_recovers_theta_s_torque_entries_and_the_drag_on_
     np.testing.assert_allclose(theta_hat[4:], theta[4:], atol=5e-5)       # kg m^2: 0.6 % of Ixx
     np.testing.assert_allclose(est.drag, d_true, atol=1e-4)
     assert np.max(np.abs(est.eps)) < 1e-4                              # N m, of ~0.2 N m applied
-
-
-@pytest.mark.parametrize("vehicle", ["vt3", "vt6"])
-def test_twenty_seconds_of_the_spiral_bring_the_inertia_within_ten_percent(vehicle):
-    r = run(vehicle, duration=20.0, score_from=5.0, noise=True, seed_start=True)   # 7 % for seeds 1-3
-    print({k: r[k] for k in ("position_rms_m", "attitude_rms_deg", "mass_estimate_kg", "com_error_m",
-                             "inertia_error_max_rel", "inertia_estimate")})
-    assert r["inertia_error_max_rel"] <= 0.10                       # the issue's aim; the direct law: 15-16 %
-    assert r["position_rms_m"] <= 0.01
-    assert max(r["attitude_rms_deg"].values()) <= 0.5
-    assert abs(r["mass_estimate_kg"] - r["mass_true_kg"]) <= 0.02 * r["mass_true_kg"]
-    assert r["com_error_m"] <= 0.005
-    assert r["saturated_fraction_scored"] == 0.0
 
 
 def test_a_non_finite_sample_leaves_the_estimate_and_the_gain_as_they_were_and_the_next_one_counts():
