@@ -11,7 +11,9 @@ its middle is this family's (docs/vector_thrust.md says why the ARC runs here)::
               B = VectorThrustARC (2.19)-(2.28); it adapts only while the ground says airborne and the
               allocation did not saturate in the previous cycle (the wrench applied was then not B);
               the wrench realised goes back to the ARC (its composite law models the torque applied)
-    FAILSAFE: level at the yaw held when the uplink was lost, descending at FS_DESC_RATE: the same ARC with
+    FAILSAFE: level at the yaw held when the uplink was lost, descending at FS_DESC_RATE, reached at
+              FS_DESC_ACCEL from the climb rate at the loss (a step asked 2.1 N of vt3's 5.0 N hover for
+              40 ms in the real-time stack): the same ARC with
               the position error held at zero and lambda' = (0, 0, climb) from the flight controller (the
               vehicle knows no position without the uplink); no climb rate: the vertical force in {e}
               at 0.9 of the ARC's (the H-quad's gentle fixed under-thrust); no adaptation
@@ -42,6 +44,7 @@ from .uplink_firmware import UplinkFirmware
 from .vt_uplink import PREDICT_MAX_S, VtLimits
 
 NO_CLIMB_THRUST = 0.9     # failsafe without a climb rate: this share of the ARC's vertical force
+FS_DESC_ACCEL = 1.0       # m/s^2: the failsafe's descent rate reached at this (0.5 s for FS_DESC_RATE 0.5)
 
 
 class VectorThrustFirmware(UplinkFirmware):
@@ -63,6 +66,8 @@ class VectorThrustFirmware(UplinkFirmware):
         self.wrench_lag_s = float(vehicle.rotors.time_constant)
         self.arc = self._new_arc()
         self._flown = False
+        self._descent_since: float | None = None     # the failsafe descent: when it began, from which climb
+        self._descent_from = 0.0
         self.allocator = VectorThrustAllocator.from_vehicle(vehicle)
         self.hover_thrust = float(vehicle.mass) * GRAVITY
 
@@ -90,6 +95,8 @@ class VectorThrustFirmware(UplinkFirmware):
     # ------------------------------------------------------------------ one cycle
     def _control(self, now: float, fc: bytes, radio: bytes) -> None:
         st, ref, a, eta, omega, mode = self._cycle_inputs(now, fc, radio)
+        if mode != Mode.FAILSAFE:
+            self._descent_since = None
         dt = 1.0 / LOOP_HZ
         if mode == Mode.ARMED and st is not None and ref is not None and self.ahrs.age(now) < 0.1:
             position, velocity = self.predictor.predict(st.t, st.position, st.velocity, now)
@@ -119,12 +126,16 @@ class VectorThrustFirmware(UplinkFirmware):
 
     def _failsafe_wrench(self, now: float, eta, omega, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(chi_d, B) of the uplink-loss failsafe: level at the held yaw, descending (see the module docstring)."""
-        descent = float(self.store.get("FS_DESC_RATE"))
         climb = self.ahrs.climb_fresh(now)
+        if self._descent_since is None:                   # the failsafe's first cycle
+            self._descent_since, self._descent_from = now, 0.0 if climb is None else climb
+        ramp = self._descent_from - FS_DESC_ACCEL * (now - self._descent_since)
+        descent = max(-float(self.store.get("FS_DESC_RATE")), ramp)
         chi_d = np.array([0.0, 0.0, 0.0, 0.0, 0.0, self._yaw_hold])
-        chi_d_dot = np.array([0.0, 0.0, -descent, 0.0, 0.0, 0.0])
-        velocity = np.array([0.0, 0.0, -descent if climb is None else climb])
-        B = self.arc.step(chi_d[:3], eta, velocity, omega, chi_d, chi_d_dot, np.zeros(6), dt, adapt_on=False)
+        chi_d_dot = np.array([0.0, 0.0, descent, 0.0, 0.0, 0.0])
+        chi_d_ddot = np.array([0.0, 0.0, -FS_DESC_ACCEL if descent == ramp else 0.0, 0.0, 0.0, 0.0])
+        velocity = np.array([0.0, 0.0, descent if climb is None else climb])
+        B = self.arc.step(chi_d[:3], eta, velocity, omega, chi_d, chi_d_dot, chi_d_ddot, dt, adapt_on=False)
         if climb is None:
             R = rot_be(*eta)
             f_e = R @ B[:3]

@@ -10,7 +10,8 @@ the real-time stack are in tests/test_vt_gcs_stack.py; here they are measured wi
 Thresholds, with the store's defaults (FS_UPLINK_TO 0.5 s, FS_DESC_RATE 0.5 m/s, landed after 1 s at
 rest, not in the failsafe's first second): the failsafe starts within two cycles of the timeout; the
 body stays within 5 deg of level and 0.3 m of where it was; the descent settles at FS_DESC_RATE within
-0.1 m/s; the firmware disarms within 2.5 s of touch-down and the motors stay off.  Armed on the ground
+0.1 m/s, reached without the total thrust dipping below 70 % of hover; the firmware disarms within
+2.5 s of touch-down and the motors stay off.  Armed on the ground
 when the uplink goes: the vehicle stays on the ground, level, and is disarmed.  A kill: motors off in
 the cycle that reads it.
 """
@@ -159,6 +160,9 @@ def test_uplink_loss_levels_descends_at_fs_desc_rate_lands_and_disarms(hover_los
     assert t_down < t_off <= t_down + 2.5
     assert all(r[5].max() < 0.02 for r in tr if r[0] > t_off + 0.2)          # N: motors off (lag 20 ms)
     assert tr[-1][2][2] < rig.z_ground + 0.01
+    # flown down, not dropped: the descent rate is reached at FS_DESC_ACCEL (a step asked 2.35 N of 5.0)
+    hover = rig.v.mass * params.GRAVITY
+    assert min(r[5].sum() for r in tr if r[0] < t_down) > 0.7 * hover
 
 
 def test_uplink_loss_armed_on_the_ground_stays_there_level_and_disarms():
