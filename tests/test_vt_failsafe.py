@@ -5,7 +5,7 @@ flight controller's MAVLink ATTITUDE and VFR_HUD made from the plant's state (te
 ground's ARCFLIGHT_VT_STATE / _REFERENCE from the ground's own encoder (ground/vt_link.py, 120 Hz and
 20 Hz), its actuator frames into SITL's vector-thrust Maestro board configured from params/maestro/vt3.xml,
 driving SITL's PyBullet plant of vt3 (motor and servo lags, ground plane).  The same failsafes flown in
-the real-time stack are in tests/test_vt_gcs_stack.py; here they are measured without scheduling noise.
+the real-time stack are in tests/experiments/vt3_operators_by_hand.py; here they are measured without scheduling noise.
 
 Thresholds, with the store's defaults (FS_UPLINK_TO 0.5 s, FS_DESC_RATE 0.5 m/s, landed after 1 s at
 rest, not in the failsafe's first second): the failsafe starts within two cycles of the timeout; the
