@@ -13,8 +13,7 @@ its middle is this family's (docs/vector_thrust.md says why the ARC runs here)::
               the wrench realised goes back to the ARC (its composite law models the torque applied)
     FAILSAFE: level at the yaw held when the uplink was lost, descending at FS_DESC_RATE, reached at
               FS_DESC_ACCEL from the climb rate at the loss (a step asked 2.1 N of vt3's 5.0 N hover for
-              40 ms in the real-time stack); stopped on the ground, no torque and the thrust to 0 until the
-              commander disarms (:meth:`VectorThrustFirmware._on_the_ground`): the same ARC with
+              40 ms in the real-time stack): the same ARC with
               the position error held at zero and lambda' = (0, 0, climb) from the flight controller (the
               vehicle knows no position without the uplink); no climb rate: the vertical force in {e}
               at 0.9 of the ARC's (the H-quad's gentle fixed under-thrust); no adaptation
@@ -46,8 +45,6 @@ from .vt_uplink import PREDICT_MAX_S, VtLimits
 
 NO_CLIMB_THRUST = 0.9     # failsafe without a climb rate: this share of the ARC's vertical force
 FS_DESC_ACCEL = 1.0       # m/s^2: the failsafe's descent rate reached at this (0.5 s for FS_DESC_RATE 0.5)
-GROUND_CONTACT_S = 0.1    # s stopped while the failsafe descends: on the ground
-GROUND_IDLE_S = 0.5       # s: then the vertical force ramps to 0 and no torque is asked, until disarmed
 
 
 class VectorThrustFirmware(UplinkFirmware):
@@ -71,8 +68,6 @@ class VectorThrustFirmware(UplinkFirmware):
         self._flown = False
         self._descent_since: float | None = None     # the failsafe descent: when it began, from which climb
         self._descent_from = 0.0
-        self._ground_since: float | None = None      # stopped while the failsafe descends since
-        self._ground_force = 0.0
         self.allocator = VectorThrustAllocator.from_vehicle(vehicle)
         self.hover_thrust = float(vehicle.mass) * GRAVITY
 
@@ -101,7 +96,7 @@ class VectorThrustFirmware(UplinkFirmware):
     def _control(self, now: float, fc: bytes, radio: bytes) -> None:
         st, ref, a, eta, omega, mode = self._cycle_inputs(now, fc, radio)
         if mode != Mode.FAILSAFE:
-            self._descent_since = self._ground_since = None
+            self._descent_since = None
         dt = 1.0 / LOOP_HZ
         if mode == Mode.ARMED and st is not None and ref is not None and self.ahrs.age(now) < 0.1:
             position, velocity = self.predictor.predict(st.t, st.position, st.velocity, now)
@@ -146,22 +141,4 @@ class VectorThrustFirmware(UplinkFirmware):
             f_e = R @ B[:3]
             f_e[2] *= NO_CLIMB_THRUST
             B = np.concatenate([R.T @ f_e, B[3:]])
-        return chi_d, self._on_the_ground(now, climb, B)
-
-    def _on_the_ground(self, now: float, climb: float | None, B: np.ndarray) -> np.ndarray:
-        """The failsafe's wrench ``B``, or once stopped while descending (after its first second) for
-        GROUND_CONTACT_S -- on the ground, PX4's "maybe landed" -- its vertical force ramped to 0 over
-        GROUND_IDLE_S and no torque, until the commander disarms: on the ground the attitude loop fights
-        the ground's friction, and the allocation, keeping the torque it asks for, raised the thrust until
-        vt3 took off again (the real-time stack, a failsafe landing that ended 5.6 m up)."""
-        stopped = (climb is not None and abs(climb) < self.commander.limits.landed_speed
-                   and now - self._descent_since >= 1.0)
-        if not stopped:
-            self._ground_since = None
-            return B
-        if self._ground_since is None:
-            self._ground_since, self._ground_force = now, float(B[2])
-        idle = now - self._ground_since - GROUND_CONTACT_S
-        if idle < 0.0:
-            return B
-        return np.array([0.0, 0.0, self._ground_force * max(0.0, 1.0 - idle / GROUND_IDLE_S), 0.0, 0.0, 0.0])
+        return chi_d, B

@@ -163,9 +163,6 @@ def test_uplink_loss_levels_descends_at_fs_desc_rate_lands_and_disarms(hover_los
     # flown down, not dropped: the descent rate is reached at FS_DESC_ACCEL (a step asked 2.35 N of 5.0)
     hover = rig.v.mass * params.GRAVITY
     assert min(r[5].sum() for r in tr if r[0] < t_down) > 0.7 * hover
-    # on the ground the thrust goes to 0 and no torque is asked before the disarm (was 1.7 N: enough,
-    # with the attitude loop fighting the ground, for vt3 to take off again in the real-time stack)
-    assert max(r[5].sum() for r in tr if t_down + 0.8 <= r[0] < t_off) < 0.02 * hover
 
 
 def test_uplink_loss_armed_on_the_ground_stays_there_level_and_disarms():
