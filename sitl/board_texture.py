@@ -33,15 +33,19 @@ _ALONG_GRAIN = 4                # wood: columns per computed column (the grain r
 @dataclass(frozen=True)
 class Shape:
     """A distractor drawn on the board: ``kind`` one of :data:`DISTRACTORS`, at (u, v) m,
-    ``size`` m, ``angle`` rad (in the face, from u toward v)."""
+    ``size`` m, ``angle`` rad (in the face, from u toward v); ``opening``: a vee's angle between its strokes."""
     kind: str
     u: float
     v: float
     size: float
     angle: float = 0.0
+    opening: float = 0.7
 
 
 DISTRACTORS = ("circle", "ring", "dot", "line", "ell", "square", "bars")
+#: shapes one stroke short of a cross, or two strokes that meet without crossing square: the hard
+#: negatives a training set adds on request (sitl.vision_data, ``hard_negatives``)
+HARD_NEGATIVES = ("line", "ell", "tee", "vee", "dashes", "bars", "dot")
 
 
 def _noise(rng: np.random.Generator, shape: tuple[int, int], cells: tuple[int, int]) -> np.ndarray:
@@ -130,6 +134,17 @@ def _distractor(ink: _Ink, d: Shape, stroke: float) -> None:
         e2 = np.array([-e1[1], e1[0]])
         ink.bar(c + e1 * d.size / 2, d.size, stroke, d.angle)
         ink.bar(c + e2 * d.size / 2, d.size, stroke, d.angle + np.pi / 2)
+    elif d.kind == "tee":   # a cross without one arm
+        e1 = np.array([np.cos(d.angle), np.sin(d.angle)])
+        ink.bar(c, d.size, stroke, d.angle)
+        ink.bar(c + np.array([-e1[1], e1[0]]) * d.size / 4, d.size / 2, stroke, d.angle + np.pi / 2)
+    elif d.kind == "vee":   # two strokes from one point, ``opening`` apart
+        for a in (d.angle, d.angle + d.opening):
+            ink.bar(c + np.array([np.cos(a), np.sin(a)]) * d.size / 2, d.size, stroke, a)
+    elif d.kind == "dashes":   # a broken line: two bars on one line, a stroke's gap between them
+        e1 = np.array([np.cos(d.angle), np.sin(d.angle)])
+        for side in (-1.0, 1.0):
+            ink.bar(c + side * e1 * (d.size + stroke) / 4, (d.size - stroke) / 2, stroke, d.angle)
     elif d.kind == "square":
         for k in range(4):
             a = d.angle + k * np.pi / 2
@@ -140,7 +155,7 @@ def _distractor(ink: _Ink, d: Shape, stroke: float) -> None:
         for off in (-0.6, 0.0, 0.6):
             ink.bar(c + n * off * d.size / 2, d.size, stroke, d.angle)
     else:
-        raise ValueError(f"unknown distractor {d.kind!r} (one of {DISTRACTORS})")
+        raise ValueError(f"unknown distractor {d.kind!r} (one of {DISTRACTORS + HARD_NEGATIVES})")
 
 
 def board_texture(rng: np.random.Generator, board_size: tuple[float, float], marks, design,

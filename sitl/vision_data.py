@@ -3,7 +3,8 @@
 SITL knows where every mark is, so its renders label themselves.  :func:`views` yields
 frames of random worlds (:class:`World`: a board of random size with 1-4 cross marks of the
 scene's design (params/scenes/board.yaml, ``board.marks``) scaled by 0.85-1.4, and 1-8
-distractors -- circles, rings, dots, lines, L-shapes, squares, bars -- clutter boxes around
+distractors -- circles, rings, dots, lines, L-shapes, squares, bars (on request 6-14 more hard
+negatives: lines, L-, T- and V-shapes, broken lines, bars, dots) -- clutter boxes around
 and in front of it, one light), each view varying distance (5-20 design spans: 0.15-0.6 m
 for the 30 mm crosses), angle to the normal (up to 50 deg), roll, aim (on a mark, off it,
 partial views at the border), exposure (auto-exposure not settled), motion smear, defocus
@@ -36,7 +37,7 @@ import pybullet as pb
 from params import load_scene
 from params.camera_schema import load_camera
 from params.scene_schema import MarkDesign, face_axes, mark_design
-from sitl.board_texture import DISTRACTORS, FACE_OFFSET, Shape, board_texture, dress_board
+from sitl.board_texture import DISTRACTORS, FACE_OFFSET, HARD_NEGATIVES, Shape, board_texture, dress_board
 from sitl.scene import build_scene
 from sitl.sensors.camera import Camera, Lighting
 
@@ -95,7 +96,7 @@ def scene_design() -> MarkDesign:
 class World:
     """One board, its marks (``design`` scaled per world) and clutter in a fresh PyBullet client."""
 
-    def __init__(self, cfg, design: MarkDesign, rng: np.random.Generator):
+    def __init__(self, cfg, design: MarkDesign, rng: np.random.Generator, hard_negatives: bool = False):
         self.cid = pb.connect(pb.DIRECT)
         cid = self.cid
         self.base_span = design.span
@@ -129,6 +130,13 @@ class World:
             s = Shape(str(rng.choice(DISTRACTORS)), float(rng.uniform(-w / 2, w / 2)), float(rng.uniform(-h / 2, h / 2)),
                       float(rng.uniform(0.6, 1.4) * mk.span), float(rng.uniform(0, np.pi)))
             if all(np.hypot(s.u - a, s.v - b) > 1.6 * mk.span for a, b in self.marks):
+                shapes.append(s)
+        for _ in range(rng.integers(6, 15) if hard_negatives else 0):
+            s = Shape(str(rng.choice(HARD_NEGATIVES)), float(rng.uniform(-w / 2, w / 2)),
+                      float(rng.uniform(-h / 2, h / 2)), float(rng.uniform(0.6, 1.4) * mk.span),
+                      float(rng.uniform(0, 2 * np.pi)), float(np.radians(rng.uniform(25.0, 60.0))))
+            if all(np.hypot(s.u - a, s.v - b) > 1.6 * mk.span for a, b in self.marks) and \
+                    all(np.hypot(s.u - o.u, s.v - o.v) > 1.2 * mk.span for o in shapes):   # no two make a cross
                 shapes.append(s)
         self.angle = float(rng.normal(0.0, np.radians(4.0)))   # crosses drawn by hand, not quite square
         tex = board_texture(rng, self.size, self.marks, mk, cfg.render.texels_per_metre, tuple(shapes), self.angle)
@@ -260,14 +268,17 @@ def render_view(cfg, world: World, cam: Camera, rng: np.random.Generator) -> dic
 
 
 def views(cfg, frames: int, seed: int, lighting: str = "train",
-          design: MarkDesign | None = None) -> Iterator[dict]:
+          design: MarkDesign | None = None, hard_negatives: bool = False) -> Iterator[dict]:
     """``frames`` labelled views (:func:`render_view` dicts, plus ``lighting``), VIEWS_PER_WORLD per world,
-    lit as ``lighting`` (one of :data:`LIGHTINGS`); crosses of ``design`` (default the scene's) scaled per world."""
+    lit as ``lighting`` (one of :data:`LIGHTINGS`); crosses of ``design`` (default the scene's) scaled per world;
+    ``hard_negatives``: each board also carries 6-14 of :data:`sitl.board_texture.HARD_NEGATIVES` (lines, L-,
+    T- and V-shapes, broken lines, bars, dots: the detector's false alarms); without them a seed's views are
+    those it gave before they existed."""
     design = scene_design() if design is None else design
     rng = np.random.default_rng(seed)
     done = 0
     while done < frames:
-        world = World(cfg, design, rng)
+        world = World(cfg, design, rng, hard_negatives)
         cam = Camera(cfg, np.random.default_rng(rng.integers(1 << 63)), world.cid)
         cam.lighting = _lighting(rng, lighting, cfg)
         try:

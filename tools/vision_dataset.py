@@ -9,7 +9,8 @@ labelled photos drop in beside them:
     OUT/data.yaml                 names and splits (Ultralytics layout)
 
 Classes 0 ``region`` (the marked region around a cross), 1 ``cross``.  ``--lighting heldout``
-(or ``glossy``) draws light from outside the training ranges (sitl.vision_data.LIGHTINGS).
+(or ``glossy``) draws light from outside the training ranges (sitl.vision_data.LIGHTINGS);
+``--hard-negatives`` adds strokes one short of a cross, and others, to every board.
 """
 from __future__ import annotations
 
@@ -31,14 +32,14 @@ def yolo_line(cls: int, box, width: int, height: int) -> str:
 
 
 def generate(out: Path, split: str, frames: int, seed: int, lighting: str = "train",
-             camera_file: str = "camera", progress: bool = True) -> Path:
+             camera_file: str = "camera", progress: bool = True, hard_negatives: bool = False) -> Path:
     """Render ``frames`` labelled frames into ``out`` (split ``split``); returns the meta file."""
     cfg = load_camera(camera_file)
     for sub in ("images", "labels"):
         (out / sub / split).mkdir(parents=True, exist_ok=True)
     (out / "meta").mkdir(parents=True, exist_ok=True)
     meta = []
-    for done, view in enumerate(views(cfg, frames, seed, lighting)):
+    for done, view in enumerate(views(cfg, frames, seed, lighting, hard_negatives=hard_negatives)):
         name = f"{done:05d}"
         h, w = view["image"].shape[:2]
         cv2.imwrite(str(out / "images" / split / f"{name}.png"), view["image"])
@@ -50,7 +51,7 @@ def generate(out: Path, split: str, frames: int, seed: int, lighting: str = "tra
     if progress:
         print(file=sys.stderr)
     path = out / "meta" / f"{split}.json"
-    path.write_text(json.dumps({"seed": seed, "lighting": lighting, "frames": meta}, indent=1))
+    path.write_text(json.dumps({"seed": seed, "lighting": lighting, "hard_negatives": hard_negatives, "frames": meta}, indent=1))
     (out / "data.yaml").write_text(
         f"path: {out.resolve()}\ntrain: images/train\nval: images/val\n"
         f"names:\n" + "".join(f"  {i}: {n}\n" for i, n in enumerate(CLASSES)))
@@ -65,8 +66,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--lighting", choices=LIGHTINGS, default="train")
     ap.add_argument("--camera", default="camera", help="camera file (default params/sensors/camera.yaml)")
+    ap.add_argument("--hard-negatives", action="store_true",
+                    help="6-14 more strokes a board that are not crosses (lines, L-, T-, V-shapes, broken lines, bars, dots)")
     a = ap.parse_args(argv)
-    generate(a.out, a.split, a.frames, a.seed, a.lighting, a.camera)
+    generate(a.out, a.split, a.frames, a.seed, a.lighting, a.camera, hard_negatives=a.hard_negatives)
     return 0
 
 
