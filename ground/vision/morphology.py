@@ -15,7 +15,10 @@ Structuring elements, each isolating one part of the mark:
 5. sub-pixel: the centre line of each stroke by least squares over its columns (rows) of
    black-hat-weighted centroids, and the centre where the two lines meet.  Straight lines
    stay straight under perspective, so the meeting point is the mark's centre exactly (a
-   centroid of the blob would not be).
+   centroid of the blob would not be).  A cross's strokes meet near both middles; where they
+   meet more than MAX_ASYMMETRY of the way from a stroke's middle to its end the shape is an
+   L or a T (two strokes that touch without crossing), not a cross, and it is refused (the
+   marks of the drill-vision flights measured at most ~0.5; an L 1.8, a T 3.7).
 
 The uncertainty of the centre comes from the scatter of the stroke centroids about their
 lines; the arm ends (on the lines, at the strokes' extremes) serve the span check.
@@ -26,6 +29,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
+MAX_ASYMMETRY = 0.75    # where the strokes meet: 0 at both middles, 1 at a stroke's end
 
 
 @dataclass(frozen=True)
@@ -136,6 +141,8 @@ def find_cross(patch: np.ndarray, span_px: float, stroke_ratio: float) -> CrossF
     ends_r = np.array([[x_lo, a + b * x_lo], [x_hi, a + b * x_hi], [cc + d * y_lo, y_lo], [cc + d * y_hi, y_hi]])
     symmetry = max(abs((x_lo + x_hi) / 2 - x) / max(x_hi - x_lo, 1.0),
                    abs((y_lo + y_hi) / 2 - y) / max(y_hi - y_lo, 1.0)) * 2.0
+    if symmetry > MAX_ASYMMETRY:
+        return f"not a cross: the strokes meet {symmetry:.2f} of the way from a stroke's middle to its end (an L, a T)"
     inv = cv2.invertAffineTransform(rot)
     pts = np.column_stack([np.vstack([[x, y], ends_r]), np.ones(5)]) @ inv.T
     sigma = float(np.hypot(rms_h / np.sqrt(n_h), rms_v / np.sqrt(n_v)))
