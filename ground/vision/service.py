@@ -7,8 +7,10 @@ Inputs, each checked where it enters (a bad one refused and counted by reason, n
 * ``camera/frame`` v1 (params/camera_wire.FrameReader: version, format, the camera file's size,
   length, timing); a queue of one frame: a newer frame replaces one not yet processed (counted
   ``dropped``), so a slow pipeline works on the newest view and the memory stays bounded;
-* ``mocap/pose`` (ground/mocap_input.PoseInput, the flight loop's own checks): the body pose,
-  interpolated to the frame's exposure instant (:class:`PoseHistory`);
+* ``mocap/pose`` (ground/mocap_input.PoseInput, the flight loop's own checks): the body pose at
+  the frame's exposure instant, a line fitted to the samples around it (ground/vision/pose_history.py:
+  the newest sample is often one period before the exposure, and carrying it on at the last two
+  samples' velocity more than doubled mocap's noise on every target);
 * ``ground/work``: the manipulator angle the mission commands (its servo holds it; a
   non-finite or out-of-range angle is refused) -- with the body pose and the camera file's mount,
   the camera's pose at the exposure (params/camera_mount.camera_pose_from_body).
@@ -34,13 +36,10 @@ import signal
 import sys
 import threading
 import time
-from bisect import bisect_left
-from collections import deque
 from pathlib import Path
 
 import numpy as np
 
-from firmware.frames import rot_from_quat
 from params import Tree, bus
 from params import camera_wire as wire
 from params.camera_mount import camera_pose_from_body
@@ -52,52 +51,11 @@ from ..mocap_input import PoseInput
 from .backproject import BoardPlane
 from .calibration import Calibration
 from .pipeline import VisionPipeline, VisionResult
+from .pose_history import PoseHistory
 
-MAX_POSE_GAP_NS = 50_000_000    # a pose this far from the exposure (no sample around it) is not used
 POSE_WAIT_S = 0.01              # wall s a frame waits for a mocap sample after its exposure (120 Hz: 8 ms)
 SILENCE_S = 2.0
 MAX_RECORDS = 20_000            # frames kept in the record (an hour at 5 Hz); the counts go on
-
-
-class PoseHistory:
-    """The last two seconds of mocap poses at an instant: interpolated between samples (position linear,
-    quaternion nlerp), extrapolated past the newest at its velocity (attitude held), up to MAX_POSE_GAP_NS."""
-
-    def __init__(self, keep: int = 240):
-        self._t: deque[int] = deque(maxlen=keep)
-        self._pose: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=keep)
-        self._lock = threading.Lock()
-        self._new = threading.Condition(self._lock)
-
-    def add(self, pose: dict) -> None:
-        with self._new:
-            self._t.append(int(pose["t_ns"]))
-            self._pose.append((np.asarray(pose["position"], dtype=float), np.asarray(pose["quat"], dtype=float)))
-            self._new.notify_all()
-
-    def wait_past(self, t_ns: int, timeout: float) -> None:
-        with self._new:
-            self._new.wait_for(lambda: bool(self._t) and self._t[-1] >= t_ns, timeout=timeout)
-
-    def at(self, t_ns: int) -> tuple[np.ndarray, np.ndarray] | None:
-        """(R_b^e, p_b^e) at ``t_ns``, or None with no sample within MAX_POSE_GAP_NS of it."""
-        with self._lock:
-            ts, poses = list(self._t), list(self._pose)
-        if not ts:
-            return None
-        i = bisect_left(ts, t_ns)
-        if 0 < i < len(ts):
-            (p0, q0), (p1, q1) = poses[i - 1], poses[i]
-            a = (t_ns - ts[i - 1]) / max(ts[i] - ts[i - 1], 1)
-            q1 = q1 if q0 @ q1 >= 0.0 else -q1
-            return rot_from_quat(q0 + a * (q1 - q0)), p0 + a * (p1 - p0)
-        j = min(i, len(ts) - 1)
-        if abs(ts[j] - t_ns) > MAX_POSE_GAP_NS:
-            return None
-        if j > 0 and t_ns > ts[j]:      # after the newest sample: its position carried on at the last velocity
-            velocity = (poses[j][0] - poses[j - 1][0]) / max(ts[j] - ts[j - 1], 1)
-            return rot_from_quat(poses[j][1]), poses[j][0] + velocity * (t_ns - ts[j])
-        return rot_from_quat(poses[j][1]), poses[j][0]
 
 
 def tool_hint(calib: Calibration, manipulator: Tree, angle: float, body, camera_pose, plane: BoardPlane):
