@@ -12,6 +12,8 @@ on every frame.  Figures (wall time on this machine, medians over the frames):
 * ``vision_detect_ms``: one detector pass (preprocess, onnxruntime on one thread, NMS);
 * ``vision_track_ms``: a frame without detection (KLT + morphology + back-projection);
 * ``camera_render_ms``: one SITL camera frame (TinyRenderer + lens + exposure), for reference;
+* ``fig_5_6_error_mm``: the target's error against the rendered truth on the frame of figure 5.6
+  (ground/vision/steps_figure.py: the three vision steps, written to ``runs/bench/fig_5_6.png``);
 * the ``camera/frame`` transport: raw encode and decode, JPEG (quality 90) encode, decode and
   size, and one raw 640x480 BGR frame from put to callback over a loopback Zenoh pair.
 """
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import statistics
 import time
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -26,9 +29,12 @@ import numpy as np
 from ground.vision.detector import Detector
 from ground.vision.backproject import BoardPlane
 from ground.vision.pipeline import VisionPipeline
+from ground.vision.steps_figure import figure
 from params import bus, camera_wire as wire
 from sitl.vision_data import board_world
 from tools.bus_timing import loopback_latency
+
+FIGURE = Path("runs/bench/fig_5_6.png")
 
 FRAMES = 90     # 3 s of camera
 
@@ -103,6 +109,7 @@ def run() -> dict:
            "vision_track_ms": _ms(tracked) if tracked else float("nan"), "vision_ok_fraction": ok / len(frames),
            "vision_track_losses": pipe.counts["track_losses"], "camera_render_ms": render_ms}
     out.update(_transport(frames[0][0].image))
+    out.update(figure(frames, world, FIGURE))
     return out
 
 

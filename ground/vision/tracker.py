@@ -68,6 +68,11 @@ class SimilarityTracker:
         self.box = np.zeros(4)
         self.state: TrackState | None = None
 
+    @property
+    def points(self) -> np.ndarray:
+        """The KLT points in the last frame (N x 2; empty before a start)."""
+        return np.zeros((0, 2)) if self._points is None else np.asarray(self._points, dtype=float).reshape(-1, 2)
+
     def start(self, grey: np.ndarray, box) -> bool:
         """Pick the corners inside ``box`` [x0, y0, x1, y1]; False (inactive) if too few."""
         h, w = grey.shape
