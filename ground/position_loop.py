@@ -19,6 +19,14 @@ rests at the new theta_r, and the adaptation and the filters take one nominal pe
 (the ARC's estimates, valid parameters of the vehicle, are kept).  Between ordinary samples the
 adaptation's dt is clamped to ``DT_MAX`` (three periods: a lost frame or two).  Without this, a
 2 s stall fed dt = 2 s to the alpha-beta filter and the adaptation: F_pz = 173.6 N came out.
+
+While the ARC flies the vehicle (no override), the loop low-passes (HOLD_TAU) what it commands
+beyond the trajectory's acceleration, <mu - m^ lambda_d''>: :meth:`PositionLoop.hold_disturbance`
+turns it into the lumped force the hold actually met, F_Delta^e = -<mu - m^ lambda_d''> - F_g(m^).
+The ARC's own estimate R Theta^_H2:4 / Theta^_H1 adapts slowly (Gamma_H) and its robust feedback
+carries the rest as a position error: in drill-vision the estimate was 0.04 N off the force the
+hold needed, which the ARC's stiff feedback held at 0.8 mm but the selective impedance law's
+K_x = 30 N/m, engaged with that estimate, left as a 1.3 mm offset of the hole (docs/vision.md).
 """
 from __future__ import annotations
 
@@ -27,6 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from firmware.frames import euler_from_rot, rot_from_quat, wrap_pi
+
+from params.physics import GRAVITY
 
 from .control.pitch_filter import PitchFilter
 from .control.position_arc import PositionArc
@@ -40,6 +50,7 @@ GAP_S = 0.25            # s between samples beyond which the loop restarts from 
 DT_MAX = 3 * PERIOD_S   # the adaptation's longest step between ordinary samples
 PITCH_RATE_MAX = 2.0    # rad/s, clamp of theta_d_dot sent to the vehicle
 PITCH_ACCEL_MAX = 4.0   # rad/s^2, clamp of theta_d_ddot (the experiments' references stay below 1)
+HOLD_TAU = 1.0          # s, the low-pass of the ARC's command for hold_disturbance
 
 
 class AlphaBeta:
@@ -122,6 +133,14 @@ class PositionLoop:
         self.position = np.zeros(3)
         self.vel = np.zeros(3)
         self.eta = np.zeros(3)
+        self._hold: np.ndarray | None = None   # <mu - m^ lambda_d''> while the ARC flies (module docstring)
+
+    def hold_disturbance(self, mass: float) -> np.ndarray | None:
+        """F_Delta^e the ARC's hold met, -<mu - m^ lambda_d''> - F_g(m^) with F_g = [0, 0, -m g] (module
+        docstring); None unless the ARC has flown the vehicle since the last override or restart."""
+        if self._hold is None:
+            return None
+        return -self._hold + np.array([0.0, 0.0, float(mass) * GRAVITY])
 
     def step(self, t: float, position: np.ndarray, quat: np.ndarray, sp: Setpoint,
              adapt_on: bool = True, push: tuple[np.ndarray, float] | None = None,
@@ -145,6 +164,12 @@ class PositionLoop:
         self.position, self.vel, self.eta = pos, vel, euler_from_rot(r)
         out = self.arc.step(pos, vel, r, sp.pos, sp.vel, sp.acc, dt, adapt_on=adapt_on)
         self.last_output = out
+        if thrust is None and push is None and not gap:
+            held = out.mu - self.arc.mass_estimate * np.asarray(sp.acc, dtype=float)
+            a = 1.0 - float(np.exp(-dt / HOLD_TAU))
+            self._hold = held if self._hold is None else self._hold + a * (held - self._hold)
+        else:
+            self._hold = None
         mu = np.array(out.mu if thrust is None else thrust, dtype=float)   # a copy: push edits it
         if push is not None:
             d, force = push

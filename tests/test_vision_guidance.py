@@ -47,6 +47,10 @@ class Loop:
     class arc:
         theta_hat = np.array([1.0 / 1.68, 0.0, 0.0, 0.0])
 
+    @staticmethod
+    def hold_disturbance(mass):   # no hold recorded: the law takes the ARC's estimate
+        return None
+
 
 def fly(mission, until: float, stop=None):
     """Step the mission at 120 Hz with the vehicle following its setpoint; the events with their times."""

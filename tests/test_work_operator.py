@@ -33,7 +33,7 @@ class Rig:
         self.work = OperatorWork(V, G, RegisteredBoard(BOARD.board), self.g, self.tool)
         mass = params.flown_mass(V, True)
         self.loop = SimpleNamespace(arc=SimpleNamespace(theta_hat=np.array([1.0 / mass, 0.01, 0.0, -0.02])),
-                                    vel=np.zeros(3))
+                                    vel=np.zeros(3), hold_disturbance=lambda mass: None)
         self.link = SimpleNamespace(view=SimpleNamespace(armed=True))
         self.t = 0.0
         self.position = np.array([0.0, 0.3, z0])

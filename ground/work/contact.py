@@ -23,10 +23,11 @@ tangential stiffness K_y (and C from the same damping ratio) instead of the soft
 law can brake the vehicle's lunge after a breakthrough (with C_z alone, 5.8 N s/m, a 0.1 m/s
 lunge coasts 29 mm; the chuck is 6 mm behind the bit's point).
 
-The law's mass m^ and disturbance F_Delta^e come from the position ARC's estimate when the
-operation engages (:meth:`engage`: Theta_H = [1/m, d_F^b / m], so m^ = 1 / Theta_H1 and
-F_Delta^e = R_b^e Theta_H2:4 / Theta_H1 at that instant) and are held until the operation
-ends: in contact the ARC does not run, and the contact force is no disturbance to learn.
+The law's mass m^ and disturbance F_Delta^e come from the position ARC when the operation
+engages (:meth:`engage`: Theta_H = [1/m, d_F^b / m], so m^ = 1 / Theta_H1; F_Delta^e the force
+the ARC's hold met, -<mu - m^ lambda_d''> - F_g(m^) over its last second, ground/position_loop.py,
+or else R_b^e Theta_H2:4 / Theta_H1 at that instant) and are held until the operation ends: in
+contact the ARC does not run, and the contact force is no disturbance to learn.
 The roll phi_d is the operation's, the heading psi_d = heading(frame, side) (target_frame.py).
 """
 from __future__ import annotations
@@ -79,11 +80,16 @@ class ContactLaw:
         self._lever: np.ndarray | None = None
         self._lever_t: float | None = None
 
-    def engage(self, theta_hat_H, rot_meas, z_hold: float) -> None:
-        """Take the position ARC's estimate (held from now on) and hold the tip at z^t = ``z_hold``."""
+    def engage(self, theta_hat_H, rot_meas, z_hold: float, loop=None) -> None:
+        """Take the position ARC's estimate (held from now on) and hold the tip at z^t = ``z_hold``.
+
+        With the position ``loop`` the disturbance is the one its hold met (PositionLoop.hold_disturbance,
+        at this mass), when it has one: the ARC's slowly adapting estimate alone left the tip 1.3 mm off
+        the target on the soft K_x (module docstring of ground/position_loop.py)."""
         th = np.asarray(theta_hat_H, dtype=float)
         self.mass = 1.0 / float(th[0])
-        self.f_delta_e = np.asarray(rot_meas, dtype=float) @ th[1:4] / float(th[0])
+        held = loop.hold_disturbance(self.mass) if loop is not None else None
+        self.f_delta_e = np.asarray(rot_meas, dtype=float) @ th[1:4] / float(th[0]) if held is None else held
         self.normal.hold_at(z_hold)
 
     def tip_in_target(self, position, rot_meas) -> np.ndarray:

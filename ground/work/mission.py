@@ -232,7 +232,7 @@ class WorkMission:
                 if self.guide is not None and not self._guided(t):
                     return
                 f = self.flight
-                f.law.engage(loop.arc.theta_hat, rot, STANDOFF)
+                f.law.engage(loop.arc.theta_hat, rot, STANDOFF, loop)
                 self._enter(Phase.APPROACH, t, f"(mass {f.law.mass:.3f} kg, F_Delta "
                                                f"{np.round(f.law.f_delta_e, 3).tolist()} N)")
                 self._contact(t, position, rot, st)

@@ -143,7 +143,7 @@ class OperatorWork:
                 and abs(self.tool.angle - law.arm_angle) < ARM_AT_ANGLE and abs(self.g.roll - law.roll) < 1e-3
             self._since = (self._since if self._since is not None else t) if near else None
             if self._since is not None and t - self._since >= SETTLE:
-                law.engage(loop.arc.theta_hat, rot, STANDOFF)
+                law.engage(loop.arc.theta_hat, rot, STANDOFF, loop)
                 self._enter(Stage.CONTACT, t, "aligned: the push is the operator's")
         if self.stage == Stage.CONTACT:
             st.force = self.tool.force
