@@ -59,8 +59,9 @@ experiments: $(STAMP)
 	$(PY) -m pytest -q tests/experiments/vt3_operators_by_hand.py
 	@echo "== vt3 spiral (seed 2.5)"
 	$(PY) -m ground sitl --vehicle vt3 --scenario spiral --seed $(SEED)
-	@echo "== drill-vision, one flight with its figures checked; HIL on SITL's own ptys"
-	$(PY) -m pytest -q tests/experiments/drill_vision_one_flight.py tests/experiments/hil_direct.py
+	@echo "== drill-vision, one flight with its figures checked, one with the vision process killed in the approach; HIL on SITL's own ptys"
+	$(PY) -m pytest -q tests/experiments/drill_vision_one_flight.py tests/experiments/drill_vision_vision_killed.py \
+	  tests/experiments/hil_direct.py
 	@echo "== the fault-injection matrix (docs/faults.md): runs/faults/results.md"
 	$(PY) -m ground.fault_matrix --seed $(SEED) --out runs/faults
 

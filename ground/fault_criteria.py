@@ -13,6 +13,7 @@ was injected, the links' counters, the scene contacts), measures from the fault'
   ``altitude_loss_m`` -- the lowest height below it before the scenario's landing;
 * ``landed_at_end`` -- the vehicle stands still on the ground when the run ends; ``motors_off_at_end``;
 * ``reported_s`` -- T to the first report (a logged message) that names the failure;
+* ``touched_after_fault`` -- a tool mission's tip touched the surface after T (ground_work's touch);
 * counters -- what the programs refused or missed since T (telemetry and ground_timing deltas);
 * ``programs_ok`` -- every program the fault did not stop ended with exit 0 (no loop crashed);
 * the logger killed: ``log_readable`` (pyulog reads it) and ``log_gap_s``, the fault's time minus the
@@ -91,6 +92,9 @@ def measure(out: Path, fault_t: float, vehicle: str, landing_from: float | None 
     m["motors_off_at_end"] = bool(thrusts[-1].max() < OFF_FRACTION * hover_each)
     m["messages"] = [(round(msg.timestamp * 1e-6, 3), msg.message) for msg in ulog.logged_messages
                      if msg.timestamp * 1e-6 >= fault_t - 0.05][:12]
+    work = _ds(ulog, "ground_work")
+    if work is not None:          # a tool mission: did the tool touch after T
+        m["touched_after_fault"] = bool(np.any(work["touch"][work["timestamp"] * 1e-6 >= fault_t]))
     for topic, names in COUNTERS.items():
         d = _ds(ulog, topic)
         if d is None:
@@ -146,6 +150,10 @@ def _true(name):
     return lambda m, ctx: (name, m.get(name), "true", bool(m.get(name)))
 
 
+def _false(name):
+    return lambda m, ctx: (name, m.get(name), "false", m.get(name) is False)
+
+
 def _motors_off(limit_of):
     def check(m, ctx):
         limit = limit_of(ctx)
@@ -187,6 +195,8 @@ CRITERIA = {
     "ground-kill": _FAILSAFE_LANDING,
     # written once HOLD_S behind the newest sample, flushed every 1 s of log time
     "logger-kill": [_true("log_readable"), _le("log_gap_s", HOLD_S + 1.0 + TRUTH_S), _true("landed_at_end")],
+    # the guide's target goes stale (0.5 s), the approach retreats 0.3 s later (ground/work/mission.py)
+    "vision-kill": [_false("touched_after_fault"), _reported(("vision",), 1.5), _true("landed_at_end")],
     "radio-blackout": _FAILSAFE_LANDING + [_reported(("uplink lost", "failsafe"), 8.0)],
     "radio-corrupt": _HELD + [_ge("radio_parse_errors", 1)],
     "radio-latency": _HELD,

@@ -47,6 +47,8 @@ FAULTS: dict[str, FaultKind] = {
                              process="ground", signal="SIGKILL"),
     "logger-kill": FaultKind("SIGKILL of the logger (the ULog must stay readable to its last flush)",
                              process="logger", signal="SIGKILL"),
+    "vision-kill": FaultKind("SIGKILL of the ground vision process (drill-vision: no contact without its target)",
+                             process="vision", signal="SIGKILL"),
     "radio-blackout": FaultKind("no radio packet crosses, either direction", {"for": (2.0, 0.0, 600.0)}),
     "radio-corrupt": FaultKind("bit errors on the radio at rate ber, either direction",
                                {"for": (2.0, 0.0, 600.0), "ber": (1e-3, 0.0, 0.5)}),

@@ -9,6 +9,8 @@ world's own record of every hole and screw):
   where the hole started), ``depth_mm``, ``through`` / ``seated``, ``time_s`` (the record's
   start of cutting or bite to breakthrough or seating), and this flight's ``force_error_rms_N``
   and ``roll_dev_contact_deg``; a mark with no record: depth 0, not through, times None;
+  ``stopped``: why the operation ended without its work (the reason of the mission's retreat or
+  return event: "vision lost before the touch", "no vision target: ...", "no contact"), else None;
 * ``force_cmd_N``: the steady push commanded (the profile's work force; contact-force: its
   largest step), ``force_error_rms_N`` / ``force_error_rms_pct``: the F/T sensor's push
   (-F^s_z) minus the command F_d (in N / relative to that F_d), RMS over every steady-contact
@@ -23,6 +25,8 @@ world's own record of every hole and screw):
   entries (False: the disturbance-only ARC of 5.4.1 flew).
 """
 from __future__ import annotations
+
+import re
 
 import numpy as np
 
@@ -104,6 +108,16 @@ def _record_for(records: list[dict], mark: str, key: str) -> dict:
     return {"mark": mark, "position_error_mm": None, "depth_mm": 0.0, key: False, "time_s": None}
 
 
+def _stopped(log, mark: str) -> str | None:
+    """Why operation ``mark`` ended without its work, from the mission's events: the reason of its
+    first retreat or return that was not the work's end ("vision lost before the touch", ...)."""
+    for _, text in log.events:
+        found = re.search(rf"\b{re.escape(mark)} (?:RETRACT|RETURN) \((.+)\)", text)
+        if found and found.group(1) != "done":
+            return found.group(1)
+    return None
+
+
 def work_metrics(log, truth, exp, sitl: dict) -> dict:
     """The chapter-5 fields of summary.json (module docstring)."""
     mission = exp.mission
@@ -137,8 +151,8 @@ def work_metrics(log, truth, exp, sitl: dict) -> dict:
     records = (sitl.get("work") or {}).get("records", [])
     if kind in ("drill", "screw"):
         key, name = ("through", "holes") if kind == "drill" else ("seated", "screws")
-        out[name] = [{**_record_for(records, op.mark, key), **{k: v for k, v in p.items() if k != "touched"}}
-                     for op, p in zip(mission.ops, per_op)]
+        out[name] = [{**_record_for(records, op.mark, key), **{k: v for k, v in p.items() if k != "touched"},
+                      "stopped": _stopped(log, op.mark)} for op, p in zip(mission.ops, per_op)]
         out["records_off_mark"] = [r for r in records if r.get("mark") not in {op.mark for op in mission.ops}]
     if getattr(exp, "vision", False):
         out["vision"] = vision_metrics(work, exp, sitl)
