@@ -122,9 +122,12 @@ def summary(per_class: list[ClassScores], names, threshold: float) -> dict:
     return out
 
 
-def best_threshold(per_class: list[ClassScores], min_precision: float = 0.98, min_recall: float = 0.5) -> float:
-    """The lowest score threshold at which every class keeps ``min_precision`` (with at least
-    ``min_recall``: a threshold that keeps precision by finding nothing is no answer); else the best F1."""
+def best_threshold(per_class: list[ClassScores], min_precision: float = 0.98, min_recall: float = 0.98) -> float:
+    """The lowest score threshold at which every class keeps ``min_precision`` and ``min_recall`` (issue 12's
+    aim: recall >= 0.98 at precision >= 0.98); else the best F1.  (With a recall floor of 0.5 a model that
+    reached precision 0.98 only at recall 0.7 was given that point, 0.25 short of the aim's recall, where
+    its best F1 is 0.07 short of both: the pipeline confirms every candidate by the morphology, and a
+    missed cross costs more than a false box.)"""
     candidates = np.round(np.arange(0.05, 0.951, 0.01), 2)
     ok = [t for t in candidates if all(at_threshold(cs, t)[0] >= min_precision and at_threshold(cs, t)[1] >= min_recall
                                        for cs in per_class)]
