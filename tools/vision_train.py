@@ -19,7 +19,8 @@ assignment, offsets in [-0.5, 1.5] of a cell) with a GIoU loss on the decoded bo
 the offsets and log sizes.  AdamW, one-cycle learning rate, one CPU thread by default
 (``--threads``; on a shared machine one thread does the most work per CPU second).
 
-Scoring: the threshold is the lowest at which each class keeps precision >= 0.98 on ``val``;
+Scoring: the threshold is the lowest at which each class keeps precision and recall >= 0.98 (issue 12's
+aim) on ``val``, else the one with the best F1 there (ground.vision.evaluation.best_threshold);
 ``heldout`` is scored with it (precision, recall, mAP@0.5 per class), and all of it is written
 to ``marks.json`` beside the model.
 

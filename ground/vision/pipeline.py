@@ -48,7 +48,7 @@ SPAN_TOLERANCE = (0.8, 1.25)      # measured / designed span accepted on the pla
 MAX_CENTRE_MISSES = 3             # frames without a centre before the track is dropped
 MAX_CANDIDATES = 5                # detections checked by the morphology before giving up on a frame
 #: candidates are the detector's boxes down to this fraction of its own score threshold (the threshold
-#: that keeps its precision >= 0.98 alone): each is confirmed by the morphology before it is taken, so a
+#: chosen on the training tool's val set, evaluation.best_threshold): each is confirmed by the morphology before it is taken, so a
 #: weak but true cross near the hint is not lost to a stronger one farther away
 CANDIDATE_SCORE_FRACTION = 0.5
 
