@@ -123,7 +123,8 @@ def test_netft_counts_bias_status_and_a_lost_stream(rig_pair):
     ft.status = 0x80000000                       # a saturated gauge: records dropped, not passed on
     wait_until(lambda: sensor.poll() is not None and sensor.bad_records > 0, 2.0, what="a dropped record")
     before = sensor.poll()
-    wait_until(lambda: sensor.bad_records > 3, 2.0, what="more dropped records")
+    wait_until(lambda: sensor.poll() is before and sensor.bad_records > 3, 2.0,   # poll() reads the socket
+               what="more dropped records")
     assert sensor.poll() is before
     ft.status = 0
     wait_until(lambda: sensor.poll() is not before, 2.0, what="a good record again")
