@@ -19,7 +19,7 @@ FAULT    ?=
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet --no-compile -e '.[test]'
 	@touch $(STAMP)
 
 venv: $(STAMP)
@@ -60,9 +60,11 @@ experiments: $(STAMP)
 	@echo "== vt3 and vt6 spirals (seed 2.5)"
 	$(PY) -m ground sitl --vehicle vt3 --scenario spiral --seed $(SEED)
 	$(PY) -m ground sitl --vehicle vt6 --scenario spiral --seed $(SEED)
-	@echo "== drill-vision, one flight with its figures checked, one with the vision process killed in the approach; HIL on SITL's own ptys"
+	@echo "== drill-vision, one flight with its figures checked, one with the vision process killed in the approach; HIL bench (serial adapters) and direct (SITL's own ptys)"
 	$(PY) -m pytest -q tests/experiments/drill_vision_one_flight.py tests/experiments/drill_vision_vision_killed.py \
-	  tests/experiments/hil_direct.py
+	  tests/experiments/hil_bench.py tests/experiments/hil_direct.py
+	@echo "== chapter 5's screw and contact force in the stack; kill -9 of the firmware in the real-time stack"
+	$(PY) -m pytest -q tests/experiments/chapter5_screw_and_force.py tests/experiments/firmware_kill9_realtime.py
 	@echo "== the fault-injection matrix (docs/faults.md): runs/faults/results.md"
 	$(PY) -m ground.fault_matrix --seed $(SEED) --out runs/faults
 

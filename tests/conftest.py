@@ -41,9 +41,9 @@ def file_variant(source: Path, tmp_path: Path, old: str, new: str) -> Path:
 # clock, MAVSDK/MAVProxy flights, latency figures): `make test` runs them after the others, one at a
 # time, with the cores to themselves -- starved of CPU their vehicles really do fly worse.
 REALTIME_FILES = frozenset({
-    "test_gcs_stack.py", "test_gcs_stack_drilling.py", "test_watchdog_stack.py", "test_chapter5_gcs.py",
+    "test_gcs_stack.py", "test_gcs_stack_drilling.py", "test_chapter5_gcs.py",
     "test_fc_setup.py", "test_launcher_signals.py", "test_logger_ready.py", "test_firmware_robustness.py",
-    "test_firmware_program.py", "test_hil.py", "test_mocap_natnet.py", "test_radio_program.py",
+    "test_firmware_program.py", "test_mocap_natnet.py", "test_radio_program.py",
     "test_sitl_process.py", "test_rig_launch_signals.py", "test_vision_launcher_signals.py",
 })
 

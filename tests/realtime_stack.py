@@ -1,5 +1,5 @@
 """The SITL stack's programs started one by one in real time, so that a test can kill one of them, and
-the world's truth watched on the bus: what tests/test_watchdog_stack.py and tests/test_vt_failsafe_stack.py share.
+the world's truth watched on the bus: what tests/experiments/firmware_kill9_realtime.py and tests/test_vt_failsafe_stack.py share.
 
 :class:`Stack` starts the programs of an idle run as `arcflight sitl --scenario idle --realtime 1` does
 (world, logger, firmware, the vehicle family's ground program with its PX4-persona endpoint), each its

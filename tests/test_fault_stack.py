@@ -2,7 +2,7 @@
 judges them, with the physical numbers checked here against their own bounds.
 
 * kill -9 of the firmware hovering at 1 m: the Maestro holds the last pulses for its serial timeout, then
-  every rotor stops (tests/test_watchdog_stack.py's bound, here in sim time), the vehicle falls, the ground
+  every rotor stops (tests/experiments/firmware_kill9_realtime.py's bound, here in sim time), the vehicle falls, the ground
   says "vehicle lost", and the world went on without the dead participant.
 * a 2 s radio blackout: the firmware's uplink failsafe levels the vehicle, descends at FS_DESC_RATE and
   disarms on the ground, and says so once the downlink is back.

@@ -1,11 +1,11 @@
 """`make hil` for a few seconds in its direct variant (the firmware on SITL's own ptys), with the checks of
-tests/test_hil.py (`make experiments`; `make test` runs the bench variant, which covers the same loop
-through null-modem cables)."""
+tests/experiments/hil_bench.py, whose bench variant covers the same loop through null-modem cables
+(both in `make experiments`: 46 s and 22 s of wall clock, out of `make test`'s 10 minutes)."""
 from __future__ import annotations
 
 import pytest
 
-from tests.test_hil import _check, _hil
+from tests.experiments.hil_bench import _check, _hil
 
 pytestmark = pytest.mark.timeout(180)
 
