@@ -196,9 +196,10 @@ def main(argv: list[str] | None = None) -> int:
                    "camera": world.camera.summary() if world.camera is not None else None}
         if world.rig is not None:
             summary["rig"] = world.rig.summary()
+        (args.run / "sitl.json").write_text(json.dumps(summary, indent=2, default=float))   # the record first
+        if world.rig is not None:
             world.rig.save_truth(args.run / "rig-truth.npz")
         world.close(reason)
-        (args.run / "sitl.json").write_text(json.dumps(summary, indent=2, default=float))
     return code
 
 
