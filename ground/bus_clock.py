@@ -39,8 +39,7 @@ class BusClock:
     def __init__(self, session, vehicle: str, monotonic_ns=time.monotonic_ns):
         self._monotonic_ns = monotonic_ns
         self._lock = threading.Lock()
-        self._anchor: ClockAnchor | None = None
-        self._anchors: deque[ClockAnchor] = deque(maxlen=8)     # the latest, for the captures in flight
+        self._anchors: deque[ClockAnchor] = deque(maxlen=8)     # the latest last, for the captures in flight
         self._got = threading.Event()
         self.rejected = 0
         self.simulated = False
@@ -67,16 +66,16 @@ class BusClock:
             log.warning("%s (refused: %d)", exc, self.rejected)
             return
         with self._lock:
-            if self._anchor is None or anchor.t_ns != self._anchor.t_ns or anchor.mono_ns != self._anchor.mono_ns:
-                self._anchors.append(anchor)
-            self._anchor = anchor
+            last = self._anchors[-1] if self._anchors else None
+            if last is None or (anchor.t_ns, anchor.mono_ns, anchor.factor) != (last.t_ns, last.mono_ns, last.factor):
+                self._anchors.append(anchor)               # a new anchor (the world re-anchored), not a repeat
         self._got.set()
 
     def now(self) -> float:
         """The bus clock now, s."""
         mono = self._monotonic_ns()
         with self._lock:
-            ns = self._anchor.bus_ns(mono) if self.simulated else mono
+            ns = self._anchors[-1].bus_ns(mono) if self.simulated else mono
             self._last_ns = max(self._last_ns, ns)
             return self._last_ns * 1e-9
 
