@@ -101,12 +101,17 @@ class VtReference:
             self.chi_ddot
 
 
-def sample_time(time_us: int, t_rx: float, typical_age: float = 0.0) -> tuple[float, bool]:
-    """(the sample's time on the firmware's clock, True) from its 32-bit stamp, or (t_rx - typical_age,
-    False) when the stamp is not believable (older than MAX_STAMP_AGE or ahead of the arrival)."""
+def _no_age() -> float:
+    return 0.0
+
+
+def sample_time(time_us: int, t_rx: float, typical_age=_no_age) -> tuple[float, bool]:
+    """(the sample's time on the firmware's clock, True) from its 32-bit stamp, or (t_rx - typical_age(),
+    False) when the stamp is not believable (older than MAX_STAMP_AGE or ahead of the arrival); the
+    callable is evaluated only then."""
     age = ((round(t_rx * 1e6) - int(time_us)) & 0xFFFFFFFF) * 1e-6
     if age > MAX_STAMP_AGE:
-        return t_rx - typical_age, False
+        return t_rx - typical_age(), False
     return t_rx - age, True
 
 
@@ -114,9 +119,9 @@ def _scaled(values, scale: float) -> np.ndarray:
     return np.asarray(values, dtype=float) * scale
 
 
-def decode_state(msg, t_rx: float, limits: VtLimits, typical_age: float = 0.0) -> tuple[VtState | None, str, bool]:
+def decode_state(msg, t_rx: float, limits: VtLimits, typical_age=_no_age) -> tuple[VtState | None, str, bool]:
     """(VtState, "", stamp_ok) for an acceptable ARCFLIGHT_VT_STATE, else (None, reason, stamp_ok);
-    ``typical_age``: the age taken for a stamp that is not believed."""
+    ``typical_age()``: the age taken for a stamp that is not believed."""
     t, stamp_ok = sample_time(msg.time_us, t_rx, typical_age)
     if msg.flags & FLAG_SATURATED:
         return None, "mocap state clamped by the ground (position beyond +-6.55 m?)", stamp_ok
@@ -132,7 +137,7 @@ def decode_state(msg, t_rx: float, limits: VtLimits, typical_age: float = 0.0) -
 
 
 def decode_reference(msg, t_rx: float, limits: VtLimits,
-                     typical_age: float = 0.0) -> tuple[VtReference | None, str, bool]:
+                     typical_age=_no_age) -> tuple[VtReference | None, str, bool]:
     """(VtReference, "", stamp_ok) for an acceptable ARCFLIGHT_VT_REFERENCE, else (None, reason, stamp_ok)."""
     t, stamp_ok = sample_time(msg.time_us, t_rx, typical_age)
     if msg.flags & FLAG_SATURATED:
@@ -176,13 +181,13 @@ class VtUplink:
         link.on_message(mavlink.MAVLINK_MSG_ID_ARCFLIGHT_VT_REFERENCE, self._on_reference)
 
     def _on_state(self, msg, now: float) -> None:
-        state, reason, stamp_ok = decode_state(msg, now, self.limits, self._typical_age("state"))
+        state, reason, stamp_ok = decode_state(msg, now, self.limits, lambda: self._typical_age("state"))
         if self._count(state, self.state, reason, stamp_ok, now):
             self.state = state
             self._believed("state", stamp_ok, now - state.t)
 
     def _on_reference(self, msg, now: float) -> None:
-        ref, reason, stamp_ok = decode_reference(msg, now, self.limits, self._typical_age("reference"))
+        ref, reason, stamp_ok = decode_reference(msg, now, self.limits, lambda: self._typical_age("reference"))
         if self._count(ref, self.reference, reason, stamp_ok, now):
             self.reference = ref
             self._believed("reference", stamp_ok, now - ref.t)
