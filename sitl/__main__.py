@@ -39,6 +39,10 @@ def _terminate(signum, frame) -> None:
     handling and come out as another error (RuntimeError "release unlocked lock"): the run was
     interrupted all the same, which :data:`_STOP_SIGNAL` remembers."""
     _STOP_SIGNAL.append(signum)
+    # stopping from here on: the second signal (Ctrl-C reaches the whole group, then the launcher
+    # terminates its children) must not land in the summary's finally and cut sitl.json short
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     raise KeyboardInterrupt
 
 
