@@ -6,6 +6,8 @@ Modes::
     ARMED --uplink silent > FS_UPLINK_TO--> FAILSAFE (level, controlled descent, disarm on the ground)
     FAILSAFE --link back and FS_RESUME--> ARMED
     any --kill, |roll|/|pitch| > FS_ATT_MAX, |e_eta| > FS_ERR_MAX for FS_ERR_TIME--> TERMINATED (motors off)
+        (the time beyond FS_ERR_MAX is counted up while beyond and down as fast while within, so a
+        vehicle spinning about yaw, whose error passes through zero once a turn, is terminated too)
     ARMED/FAILSAFE --no AHRS sample for ahrs_lost (0.5 s)--> TERMINATED (no attitude: nothing can be flown)
     ARMED/FAILSAFE --disarm--> DISARMED;  TERMINATED --disarm--> DISARMED (clears the latch)
 
@@ -62,7 +64,7 @@ class Commander:
         self.limits = limits
         self.mode = Mode.DISARMED
         self.events: list[str] = []
-        self._error_since: float | None = None
+        self._error_over = 0.0           # s beyond FS_ERR_MAX, net of the time back within it
         self._stopped_since: float | None = None
         self._last: Inputs | None = None
         self.failsafe_started: float | None = None
@@ -111,6 +113,7 @@ class Commander:
     # ---------------------------------------------------------------- per cycle
     def update(self, x: Inputs) -> Mode:
         """Evaluate the failsafes for this cycle; returns the mode to fly."""
+        dt = 0.0 if self._last is None else max(x.now - self._last.now, 0.0)
         self._last = x
         lim = self.limits
         if self.mode in (Mode.ARMED, Mode.FAILSAFE):
@@ -121,15 +124,12 @@ class Commander:
                 self.terminate(f"attitude beyond {math.degrees(lim.attitude_max):.0f} deg "
                                f"(roll {math.degrees(x.roll):.0f}, pitch {math.degrees(x.pitch):.0f})")
                 return self.mode
-            if x.error_inf > lim.error_max:
-                if self._error_since is None:
-                    self._error_since = x.now
-                elif x.now - self._error_since >= lim.error_time:
-                    self.terminate(f"runaway attitude error {math.degrees(x.error_inf):.0f} deg "
-                                   f"for {lim.error_time:.1f} s")
-                    return self.mode
-            else:
-                self._error_since = None
+            beyond = x.error_inf > lim.error_max
+            self._error_over = max(self._error_over + (dt if beyond else -dt), 0.0)
+            if beyond and self._error_over >= lim.error_time - 1e-9:
+                self.terminate(f"runaway attitude error {math.degrees(x.error_inf):.0f} deg "
+                               f"for {lim.error_time:.1f} s")
+                return self.mode
         if self.mode == Mode.ARMED and x.uplink_age > lim.uplink_timeout:
             self._enter(Mode.FAILSAFE, f"uplink lost for {x.uplink_age:.2f} s: levelling and descending "
                                        f"at {lim.descent_rate:.1f} m/s")
@@ -154,7 +154,7 @@ class Commander:
 
     def _enter(self, mode: Mode, why: str) -> None:
         self.mode = mode
-        self._error_since = None
+        self._error_over = 0.0
         self._stopped_since = None
         self.events.append(why)
 

@@ -18,6 +18,8 @@ its middle is this family's (docs/vector_thrust.md says why the ARC runs here)::
               vehicle knows no position without the uplink); no climb rate: the vertical force in {e}
               at 0.9 of the ARC's (the H-quad's gentle fixed under-thrust); no adaptation
     otherwise motors off, servos held; disarmed, Theta_hat starts again from the gains file's theta0
+    |tau_z| capped at what the tilt servos can follow (firmware/control/yaw_authority.py; past it the yaw
+              loop limit-cycles), a capped cycle counted as saturated
     VectorThrustAllocator(B) -> U_i -> F_i, alpha_i, beta_i (2.32); ESC and servo pulses (firmware/vt_outputs.py);
                                 a wrench it cannot make is degraded and flagged (SYS_STATUS errors_count4), never NaN.
                                 The angles go to the servos as allocated: they slew themselves (300 deg/s), and a
@@ -29,6 +31,8 @@ Telemetry: DEBUG_FLOAT_ARRAY "THETA_L" carries Theta_hat = [m, m r_g, Ixx, Ixy, 
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from params.physics import GRAVITY
@@ -36,6 +40,7 @@ from params.physics import GRAVITY
 from .allocation.vector_thrust import VectorThrustAllocator
 from .commander import Mode
 from .control.vt_arc import VectorThrustARC
+from .control.yaw_authority import yaw_torque_max
 from .frames import rot_be, wrap_pi
 from .params_store import LOOP_HZ, ParamStore
 from .vt_params import vt_gains
@@ -70,6 +75,10 @@ class VectorThrustFirmware(UplinkFirmware):
         self._descent_from = 0.0
         self.allocator = VectorThrustAllocator.from_vehicle(vehicle)
         self.hover_thrust = float(vehicle.mass) * GRAVITY
+        self.tau_z_max = self._tau_z_max()
+
+    def _tau_z_max(self) -> float:
+        return yaw_torque_max(self.v, float(self.arc.k1[5]), float(self.arc.k2[5]), float(self.arc.k_s2_max[5]))
 
     def _new_arc(self) -> VectorThrustARC:
         """The ARC from the gains file, Theta_hat at its theta0, the live gains from the store."""
@@ -86,6 +95,7 @@ class VectorThrustFirmware(UplinkFirmware):
         self._params_version = s.version
         g = vt_gains(s)
         self.arc.k1, self.arc.k2, self.arc.eps = np.asarray(g["k1"]), np.asarray(g["k2"]), g["eps"]
+        self.tau_z_max = self._tau_z_max()
         self.commander.limits = self._limits()
         self.uplink.limits = VtLimits(tilt_max=float(s.get("FS_ATT_MAX")))
 
@@ -116,11 +126,14 @@ class VectorThrustFirmware(UplinkFirmware):
             return
         self._flown = True
         self._error_inf = max(abs(wrap_pi(x - y)) for x, y in zip(eta, chi_d[3:]))
+        capped = abs(B[5]) > self.tau_z_max
+        if capped:
+            B = np.concatenate([B[:5], [math.copysign(self.tau_z_max, B[5])]])
         self.wrench = tuple(float(x) for x in B)
         alloc = self.allocator.allocate(B)
         self.arms = np.concatenate([alloc.alpha, alloc.beta]).tolist()     # the servos slew themselves
         self.thrusts = alloc.thrust.tolist()
-        self.saturated = alloc.saturated
+        self.saturated = alloc.saturated or capped
         self.arc.realised(alloc.wrench)
         self.predictor.record(now, rot_be(*eta), alloc.wrench[:3], float(self.arc.theta_hat[0]))
 

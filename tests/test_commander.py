@@ -167,16 +167,45 @@ def test_attitude_limit_does_not_apply_disarmed():
     assert cmd.update(inputs(roll=170 * DEG)) == Mode.DISARMED
 
 
-def test_runaway_error_terminates_after_fs_err_time():
+def test_runaway_error_terminates_after_fs_err_time_net_of_the_time_back_within():
     lim = Limits(error_max=30 * DEG, error_time=0.5)
     cmd = armed(lim)
     trace = run(cmd, 0.0, 0.4, error_inf=35 * DEG)        # 0.4 s of a large error ...
-    trace += run(cmd, 0.4, 0.45, error_inf=10 * DEG)       # ... recovered: the timer resets
+    trace += run(cmd, 0.4, 0.45, error_inf=10 * DEG)       # ... 0.05 s back within: 0.35 s counted
     assert {m for _, m in trace} == {Mode.ARMED}
     trace = run(cmd, 0.45, 1.5, error_inf=31 * DEG)
     t_kill = first(trace, Mode.TERMINATED)
-    assert 0.95 - 1e-9 <= t_kill <= 0.95 + DT + 1e-9
+    assert 0.60 - 1e-9 <= t_kill <= 0.60 + DT + 1e-9
     assert cmd.take_events() == ["KILL: runaway attitude error 31 deg for 0.5 s: motors off"]
+
+
+def test_an_error_back_within_for_fs_err_time_is_forgotten():
+    lim = Limits(error_max=30 * DEG, error_time=0.5)
+    cmd = armed(lim)
+    trace = run(cmd, 0.0, 0.45, error_inf=35 * DEG)
+    trace += run(cmd, 0.45, 0.90, error_inf=5 * DEG)       # as long within as it was beyond
+    trace += run(cmd, 0.90, 1.35, error_inf=35 * DEG)      # 0.45 s again: not a kill
+    assert {m for _, m in trace} == {Mode.ARMED}
+    assert first(run(cmd, 1.35, 1.5, error_inf=35 * DEG), Mode.TERMINATED) <= 1.40 + DT
+
+
+def test_a_yaw_spin_is_terminated_though_its_error_passes_through_zero_every_turn():
+    """A vehicle spinning at 640 deg/s (seen in real-time SITL on a starved machine): its yaw error is
+    within FS_ERR_MAX for 60 of every 360 deg.  A timer reset whenever the error came back within
+    never reached FS_ERR_TIME, and the vehicle climbed to 13 m, spinning, for 3 s."""
+    lim = Limits(error_max=30 * DEG, error_time=0.5)
+    cmd = armed(lim)
+    rate = 640 * DEG
+    trace = []
+    for k in range(round(3.0 / DT)):
+        t = k * DT
+        error = abs(math.remainder(rate * t, 2 * math.pi))
+        trace.append((t, cmd.update(inputs(now=t, error_inf=error))))
+        if trace[-1][1] == Mode.TERMINATED:
+            break
+    t_kill = first(trace, Mode.TERMINATED)
+    assert t_kill <= 0.5 / (1 - 2 * 60 / 360) + 2 * 60 / 640 + DT    # the net rate 2/3, plus one pass within
+    assert cmd.take_events()[-1].startswith("KILL: runaway attitude error")
 
 
 @pytest.mark.parametrize("start", ["disarmed", "armed", "failsafe"])
