@@ -16,10 +16,11 @@ its middle is this family's (docs/vector_thrust.md says why the ARC runs here)::
               40 ms in the real-time stack): the same ARC with
               the position error held at zero and lambda' = (0, 0, climb) from the flight controller (the
               vehicle knows no position without the uplink); no climb rate: the vertical force in {e}
-              at 0.9 of the ARC's (the H-quad's gentle fixed under-thrust); no adaptation
+              at 0.9 of the ARC's (the H-quad's gentle fixed under-thrust); no adaptation; on the ground (the
+              descent stopped at its full rate, firmware/ground_contact.py) the wrench ramped to zero
     otherwise motors off, servos held; disarmed, Theta_hat starts again from the gains file's theta0
-    |tau_z| capped at what the tilt servos can follow (firmware/control/yaw_authority.py; past it the yaw
-              loop limit-cycles), a capped cycle counted as saturated
+    |tau_z| capped at what the tilt servos can follow at the thrust asked for (firmware/control/yaw_authority.py;
+              past it the yaw loop limit-cycles), a capped cycle counted as saturated
     VectorThrustAllocator(B) -> U_i -> F_i, alpha_i, beta_i (2.32); ESC and servo pulses (firmware/vt_outputs.py);
                                 a wrench it cannot make is degraded and flagged (SYS_STATUS errors_count4), never NaN.
                                 The angles go to the servos as allocated: they slew themselves (300 deg/s), and a
@@ -38,10 +39,11 @@ import numpy as np
 from params.physics import GRAVITY
 
 from .allocation.vector_thrust import VectorThrustAllocator
-from .commander import Mode
+from .commander import Limits, Mode
 from .control.vt_arc import VectorThrustARC
-from .control.yaw_authority import yaw_torque_max
+from .control.yaw_authority import yaw_torque_per_thrust
 from .frames import rot_be, wrap_pi
+from .ground_contact import GroundContact
 from .params_store import LOOP_HZ, ParamStore
 from .vt_params import vt_gains
 from .vt_predict import StatePredictor
@@ -75,10 +77,11 @@ class VectorThrustFirmware(UplinkFirmware):
         self._descent_from = 0.0
         self.allocator = VectorThrustAllocator.from_vehicle(vehicle)
         self.hover_thrust = float(vehicle.mass) * GRAVITY
-        self.tau_z_max = self._tau_z_max()
+        self.yaw_per_thrust = self._yaw_per_thrust()
+        self.contact = GroundContact(speed=Limits.landed_speed)
 
-    def _tau_z_max(self) -> float:
-        return yaw_torque_max(self.v, float(self.arc.k1[5]), float(self.arc.k2[5]), float(self.arc.k_s2_max[5]))
+    def _yaw_per_thrust(self) -> float:
+        return yaw_torque_per_thrust(self.v, float(self.arc.k1[5]), float(self.arc.k2[5]), float(self.arc.k_s2_max[5]))
 
     def _new_arc(self) -> VectorThrustARC:
         """The ARC from the gains file, Theta_hat at its theta0, the live gains from the store."""
@@ -95,7 +98,7 @@ class VectorThrustFirmware(UplinkFirmware):
         self._params_version = s.version
         g = vt_gains(s)
         self.arc.k1, self.arc.k2, self.arc.eps = np.asarray(g["k1"]), np.asarray(g["k2"]), g["eps"]
-        self.tau_z_max = self._tau_z_max()
+        self.yaw_per_thrust = self._yaw_per_thrust()
         self.commander.limits = self._limits()
         self.uplink.limits = VtLimits(tilt_max=float(s.get("FS_ATT_MAX")))
 
@@ -107,6 +110,7 @@ class VectorThrustFirmware(UplinkFirmware):
         st, ref, a, eta, omega, mode = self._cycle_inputs(now, fc, radio)
         if mode != Mode.FAILSAFE:
             self._descent_since = None
+            self.contact.reset()
         dt = 1.0 / LOOP_HZ
         if mode == Mode.ARMED and st is not None and ref is not None and self.ahrs.age(now) < 0.1:
             position, velocity = self.predictor.predict(st.t, st.position, st.velocity, now)
@@ -126,9 +130,10 @@ class VectorThrustFirmware(UplinkFirmware):
             return
         self._flown = True
         self._error_inf = max(abs(wrap_pi(x - y)) for x, y in zip(eta, chi_d[3:]))
-        capped = abs(B[5]) > self.tau_z_max
+        tau_z_max = self.yaw_per_thrust * float(np.linalg.norm(B[:3]))
+        capped = abs(B[5]) > tau_z_max
         if capped:
-            B = np.concatenate([B[:5], [math.copysign(self.tau_z_max, B[5])]])
+            B = np.concatenate([B[:5], [math.copysign(tau_z_max, B[5])]])
         self.wrench = tuple(float(x) for x in B)
         alloc = self.allocator.allocate(B)
         self.arms = np.concatenate([alloc.alpha, alloc.beta]).tolist()     # the servos slew themselves
@@ -143,7 +148,8 @@ class VectorThrustFirmware(UplinkFirmware):
         if self._descent_since is None:                   # the failsafe's first cycle
             self._descent_since, self._descent_from = now, 0.0 if climb is None else climb
         ramp = self._descent_from - FS_DESC_ACCEL * (now - self._descent_since)
-        descent = max(-float(self.store.get("FS_DESC_RATE")), ramp)
+        rate = float(self.store.get("FS_DESC_RATE"))
+        descent = max(-rate, ramp)
         chi_d = np.array([0.0, 0.0, 0.0, 0.0, 0.0, self._yaw_hold])
         chi_d_dot = np.array([0.0, 0.0, descent, 0.0, 0.0, 0.0])
         chi_d_ddot = np.array([0.0, 0.0, -FS_DESC_ACCEL if descent == ramp else 0.0, 0.0, 0.0, 0.0])
@@ -154,4 +160,4 @@ class VectorThrustFirmware(UplinkFirmware):
             f_e = R @ B[:3]
             f_e[2] *= NO_CLIMB_THRUST
             B = np.concatenate([R.T @ f_e, B[3:]])
-        return chi_d, B
+        return chi_d, B * self.contact.scale(now, climb, descent != ramp, rate)

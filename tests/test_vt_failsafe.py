@@ -159,9 +159,13 @@ def test_uplink_loss_levels_descends_at_fs_desc_rate_lands_and_disarms(hover_los
     assert max(np.linalg.norm(r[2][:2] - x0[:2]) for r in tr) < 0.3
     assert t_down < t_off <= t_down + 2.5
     assert all(r[5].max() < 0.02 for r in tr if r[0] > t_off + 0.2)          # N: motors off (lag 20 ms)
+    # on the ground the wrench ramps to idle (firmware/ground_contact.py) before the commander disarms
+    hover = rig.v.mass * params.GRAVITY
+    t_idle = next(r[0] for r in tr if r[0] > t_down and r[5].sum() < 0.05 * hover)
+    print(f"motors idle {t_idle - t_down:.2f} s after the touch-down")
+    assert t_idle <= t_down + 0.8 and t_idle < t_off
     assert tr[-1][2][2] < rig.z_ground + 0.01
     # flown down, not dropped: the descent rate is reached at FS_DESC_ACCEL (a step asked 2.35 N of 5.0)
-    hover = rig.v.mass * params.GRAVITY
     assert min(r[5].sum() for r in tr if r[0] < t_down) > 0.7 * hover
 
 

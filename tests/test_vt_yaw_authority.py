@@ -20,7 +20,7 @@ import pytest
 import params
 from firmware.commander import Limits, Mode
 from firmware.allocation.vector_thrust import VectorThrustAllocator
-from firmware.control.yaw_authority import yaw_torque_max
+from firmware.control.yaw_authority import yaw_torque_per_thrust
 from params.vt_gain_schema import load_vt_gains
 from params.vt_schema import inertia_origin_matrix
 from tests.test_vt_failsafe import VtRig
@@ -91,16 +91,17 @@ def test_the_cap_asks_the_tilt_the_servos_follow_at_the_yaw_loops_frequency(name
     v = params.load_vehicle(name)
     g = load_vt_gains(name).arc
     k1, k2, k_s2 = float(g.k1[5]), float(g.k2[5]), float(g.k_s2_max[5])
-    cap = yaw_torque_max(v, k1, k2, k_s2)
+    hover = v.mass * params.GRAVITY
+    cap = hover * yaw_torque_per_thrust(v, k1, k2, k_s2)
     omega_n = math.sqrt(k1 * (k2 + k_s2) / inertia_origin_matrix(v)[2, 2])
     linear = v.tilt.servo.slew_rate / omega_n
-    alloc = VectorThrustAllocator.from_vehicle(v).allocate(np.array([0, 0, v.mass * params.GRAVITY, 0, 0, cap]))
+    alloc = VectorThrustAllocator.from_vehicle(v).allocate(np.array([0, 0, hover, 0, 0, cap]))
     tilt = max(np.max(np.abs(alloc.alpha)), np.max(np.abs(alloc.beta)))
     print(f"\n{name}: tau_z cap {cap:.3f} N m, tilt {math.degrees(tilt):.1f} deg, slew / omega_n "
           f"{math.degrees(linear):.1f} deg")
     assert not alloc.saturated and alloc.wrench[5] == pytest.approx(cap, rel=1e-6)
     assert 0.7 * linear < tilt <= linear
-    assert yaw_torque_max(v, k1, 2 * k2, 2 * k_s2) < cap            # a stiffer loop: less torque the servos follow
+    assert hover * yaw_torque_per_thrust(v, k1, 2 * k2, 2 * k_s2) < cap     # a stiffer loop: less the servos follow
 
 
 def test_the_tilt_of_the_cap_stays_inside_the_cone(tmp_path):
@@ -108,5 +109,4 @@ def test_the_tilt_of_the_cap_stays_inside_the_cone(tmp_path):
     assert "slew_rate: {value: 300," in text
     (tmp_path / "fast.yaml").write_text(text.replace("slew_rate: {value: 300,", "slew_rate: {value: 5000,"))
     v = params.load_vehicle(tmp_path / "fast.yaml")                # servos as good as no slew limit
-    assert yaw_torque_max(v, 12.0, 0.45, 0.2) == pytest.approx(
-        v.mass * params.GRAVITY * v.geometry.arm_length * math.tan(v.tilt.cone))
+    assert yaw_torque_per_thrust(v, 12.0, 0.45, 0.2) == pytest.approx(v.geometry.arm_length * math.tan(v.tilt.cone))
