@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import ctypes
 import json
 import os
 import signal
@@ -36,7 +37,6 @@ from params.faults import add_fault_options, check_faults, check_radio_loss, wri
 from params.signing_key import SigningKeyError, create_key, load_key
 
 from .experiments import scenario_vehicle
-from .realtime_priority import PROGRAM_RR, child_setup, say_unless_granted
 from .scenarios import SCENARIOS, build, ground_program, is_rig_scenario
 
 PY = sys.executable
@@ -107,6 +107,14 @@ def sigterm_as_interrupt():
         signal.signal(signal.SIGTERM, previous)
 
 
+def _die_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the launcher dies, whatever kills it (Linux)."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)    # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def default_run_dir(scenario: str) -> Path:
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     return Path("runs") / f"{stamp}-{scenario}"
@@ -132,13 +140,11 @@ class Run:
         self.out = out
         self.procs: dict[str, subprocess.Popen] = {}
 
-    def start(self, name: str, args: list[str], rr_priority: int | None = None) -> subprocess.Popen:
-        """Start ``python args`` as ``name``, its output in <name>.log; ``rr_priority``: at SCHED_RR
-        (ground/realtime_priority.py), if allowed."""
+    def start(self, name: str, args: list[str]) -> subprocess.Popen:
         log = open(self.out / f"{name}.log", "w")
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         p = subprocess.Popen([PY, *args], stdout=log, stderr=subprocess.STDOUT, env=env,
-                             preexec_fn=child_setup(rr_priority) if sys.platform == "linux" else None)
+                             preexec_fn=_die_with_parent if sys.platform == "linux" else None)
         self.procs[name] = p
         tmp = self.out / "pids.json.tmp"      # for the world's process faults (sitl/fault_injection.py)
         tmp.write_text(json.dumps({n: q.pid for n, q in self.procs.items()}))
@@ -253,28 +259,25 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
             sitl_args += ["--wait"]
         elif carry and devices_hook is None and firmware:   # lockstep, both programs here: no ptys
             sitl_args += ["--carry"]
-        rr = PROGRAM_RR if realtime > 0 else None
-        run.start("sitl", sitl_args, rr)
+        run.start("sitl", sitl_args)
         info = run.wait_file(out / "sitl-devices.json", 60.0, "sitl")
         dev = devices_hook(info["devices"]) if devices_hook is not None else info["devices"]
         lock = [] if realtime > 0 else ["--lockstep", f"{info['lockstep'][0]}:{info['lockstep'][1]}"]
         run.start("logger", ["-m", "ground.logger", "--vehicle", vehicle, "--bus", bus_ep,
-                             "--out", str(out / "log.ulg"), "--scenario", scenario, "--seed", str(seed)], rr)
+                             "--out", str(out / "log.ulg"), "--scenario", scenario, "--seed", str(seed)])
         fw = ["-m", "firmware", "--vehicle", vehicle, "--fc", dev["fc"], "--radio", dev["radio-firmware"],
               "--actuators", dev["actuators"], "--params-file", str(out / "firmware-params.json"), *lock,
               *fw_signing, *gains_args]
         if exp.with_manipulator:
             fw.append("--manipulator")
         if firmware:
-            run.start("firmware", fw, rr)
+            run.start("firmware", fw)
         if vision:
             run.start("vision", ["-m", "ground.vision", "--vehicle", vehicle, "--bus", bus_ep, "--scene", exp.scene,
                                  "--out", str(out / "vision.json")])
         run.start("ground", ["-m", ground_program(vehicle), "--vehicle", vehicle, "--scenario", scenario,
                              "--radio", dev["radio-ground"], "--bus", bus_ep, *lock, *ground_signing, *gains_args,
-                             *(["--duration", str(duration)] if duration is not None else [])], rr)
-        if rr is not None:
-            say_unless_granted(run.procs["sitl"].pid)
+                             *(["--duration", str(duration)] if duration is not None else [])])
         run.fly(scenario, wall0, quiet, ("firmware", "ground")[0 if firmware else 1:])
         time.sleep(0.3)   # the logger drains what is still in flight
         exit_codes = {name: p.poll() for name, p in run.procs.items()}
@@ -325,21 +328,18 @@ def launch_idle(seed: int = 1, out: Path | None = None, gui: bool = False, realt
     dur = 3600.0 if duration is None else duration
     try:
         car = ["--vehicle", vehicle]
-        rr = PROGRAM_RR if realtime > 0 else None
         run.start("sitl", ["-m", "sitl", *car, "--scene", scene, "--run", str(out), "--duration", str(dur),
                            "--seed", str(seed), "--bus", bus_ep, "--realtime", str(realtime), "--wait",
-                           "--recorders", "logger", *arm, *(["--gui"] if gui else [])], rr)
+                           "--recorders", "logger", *arm, *(["--gui"] if gui else [])])
         dev = run.wait_file(out / "sitl-devices.json", 60.0, "sitl")["devices"]
         run.start("logger", ["-m", "ground.logger", *car, "--bus", bus_ep,
-                             "--out", str(out / "log.ulg"), "--scenario", "idle", "--seed", str(seed)], rr)
+                             "--out", str(out / "log.ulg"), "--scenario", "idle", "--seed", str(seed)])
         run.start("firmware", ["-m", "firmware", *car, "--fc", dev["fc"], "--radio", dev["radio-firmware"],
                                "--actuators", dev["actuators"], "--params-file", str(out / "firmware-params.json"),
-                               *fw_signing, *arm], rr)
+                               *fw_signing, *arm])
         run.start("ground", ["-m", ground_program(vehicle), *car, "--scenario", "idle", "--radio", dev["radio-ground"],
                              "--scene", scene, "--bus", bus_ep, "--duration", str(dur),
-                             "--gcs-ports", f"{gcs_ports[0]},{gcs_ports[1]}", *ground_signing, *arm], rr)
-        if rr is not None:
-            say_unless_granted(run.procs["sitl"].pid)
+                             "--gcs-ports", f"{gcs_ports[0]},{gcs_ports[1]}", *ground_signing, *arm])
         print(f"arcflight SITL (idle): {vehicle} on the ground, disarmed; MAVLink to udp 127.0.0.1:{gcs_ports[0]} "
               f"(GCS) and :{gcs_ports[1]} (MAVSDK udpin://127.0.0.1:{gcs_ports[1]}); run folder {out}; Ctrl-C stops",
               flush=True)

@@ -16,7 +16,6 @@ import threading
 import time
 
 from ground.launcher import radio_signing_args
-from ground.realtime_priority import PROGRAM_RR, child_setup
 from ground.scenarios import ground_program
 from params import bus
 from sitl.sensors.truth import decode_truth
@@ -34,33 +33,31 @@ class Stack:
         self.procs: dict[str, subprocess.Popen] = {}
         car = ("--vehicle", vehicle)
         self._start("sitl", "sitl", *car, "--scene", "open", "--run", str(out), "--duration", "120",
-                    "--bus", self.bus, "--realtime", "1", "--wait", rr=PROGRAM_RR)
+                    "--bus", self.bus, "--realtime", "1", "--wait")
         info = out / "sitl-devices.json"
         wait_until(lambda: info.exists() or self.procs["sitl"].poll() is not None, 60.0, 0.05, "the world")
         assert self.procs["sitl"].poll() is None, (out / "sitl.log").read_text()
         self.devices = json.loads(info.read_text())["devices"]
         self.fw_signing, self.ground_signing = radio_signing_args(out, None)   # the run's own key, as the launcher's
         self._start("logger", "ground.logger", *car, "--bus", self.bus, "--out", str(out / "log.ulg"),
-                    "--scenario", "idle", rr=PROGRAM_RR)
+                    "--scenario", "idle")
         dev = self.devices
         self._start("firmware", "firmware", *car, "--fc", dev["fc"], "--radio", dev["radio-firmware"],
                     "--actuators", dev["actuators"], "--params-file", str(out / "firmware-params.json"),
-                    *self.fw_signing, rr=PROGRAM_RR)
+                    *self.fw_signing)
         self.start_ground()
 
     def start_ground(self, name: str = "ground") -> None:
         """The ground program (again, after a kill: ``name`` a new log's)."""
         self._start(name, ground_program(self.vehicle), "--vehicle", self.vehicle, "--scenario", "idle",
                     "--radio", self.devices["radio-ground"], "--bus", self.bus, "--duration", "120",
-                    "--gcs-ports", f"{self.gcs},{self.api}", *self.ground_signing, rr=PROGRAM_RR)
+                    "--gcs-ports", f"{self.gcs},{self.api}", *self.ground_signing)
 
-    def _start(self, name: str, module: str, *args: str, rr: int | None = None) -> None:
-        """The program in a session of its own; ``rr``: at SCHED_RR, as the launcher runs it in real time."""
+    def _start(self, name: str, module: str, *args: str) -> None:
         log = open(self.out / f"{name}.log", "w")
         self.procs[name] = subprocess.Popen([sys.executable, "-m", module, *args], cwd=ROOT, stdout=log,
                                             stderr=subprocess.STDOUT, start_new_session=True,
-                                            env=dict(os.environ, PYTHONUNBUFFERED="1"),
-                                            preexec_fn=child_setup(rr, die_with_parent=False))
+                                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
 
     def stop(self) -> None:
         names = [n for n in self.procs if n not in ("firmware", "logger", "sitl")]
