@@ -116,9 +116,9 @@ class GroundFlight:
         # after the subscriber, on the same link: SITL waits for this token before its first tick
         self._alive = session.liveliness().declare_token(bus.key_expr(name, "ground/alive"))
         self.rig_kill = RigKillRelay(session, name, self.link)   # the rig's safety module cuts the motors
-        self._pubs = {t: bus.declare_publisher(session, name, t) for t in
+        self._pubs = {t: bus.declare_publisher(session, name, t, record=t in topics.RECORDS) for t in
                       (topics.SETPOINT.topic, *own_topics, topics.TIMING.topic, topics.TELEMETRY.topic,
-                       "ground/events")}
+                       topics.EVENTS)}
 
     # ------------------------------------------------------------------ one cycle
     def cycle(self, now: float, pose: dict | None) -> None:

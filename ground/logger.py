@@ -68,7 +68,7 @@ from .ulog import MAX_MSG_SIZE, ULogWriter
 
 HOLD_S = 0.5
 TIMING_FILE = "timing.ulg"
-EVENTS = "ground/events"
+EVENTS = topics.EVENTS
 INBOX_SAMPLES = 1 << 16     # Zenoh-side queue; when full it holds the hub back (nothing is dropped here)
 IDLE_S = 0.002              # poll period while the queue is empty
 UNKNOWN_KEYS_KEPT = 20        # names of unknown keys kept for the info message

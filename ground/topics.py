@@ -99,6 +99,10 @@ WORK = Layout("ground/work", 1, [   # chapter 5's mode (ground/work/mission.py),
     _vec("thrust_t"), Field("spindle_cmd", "d"), Field("spindle_fw", "d"), Field("manipulator", "d"),
     Field("roll_d", "d"), Field("yaw_d", "d"), Field("mass", "d"), _vec("f_delta_e")])
 EVENT_MAX = 200   # STATUSTEXT and ground events go as UTF-8 text on ground/events, at most this long
+EVENTS = "ground/events"
+#: the ground's topics that only the logger and people watch: batched publishers (params/bus.py's
+#: ``record``); ground/work stays express (the vision process reads it)
+RECORDS = frozenset({SETPOINT.topic, ESTIMATE.topic, VT_ESTIMATE.topic, TIMING.topic, TELEMETRY.topic, EVENTS})
 
 
 def decode_truth(payload: bytes) -> dict:

@@ -129,11 +129,16 @@ def open_session(listen: Iterable[str] | None = None, connect: Iterable[str] | N
                        f"{str(exc).split(' at ')[0]}{hint}") from None
 
 
-def declare_publisher(session: zenoh.Session, vehicle: str, topic: str) -> zenoh.Publisher:
-    """A publisher on ``arcflight/<vehicle>/<topic>``: express (not batched: sensor latency) and
-    blocking under congestion (Zenoh's default drops samples when a subscriber lags, which loses
-    log data and makes two runs of one seed differ; a dead subscriber does not block)."""
-    return session.declare_publisher(key_expr(vehicle, topic), express=True,
+def declare_publisher(session: zenoh.Session, vehicle: str, topic: str, *, record: bool = False) -> zenoh.Publisher:
+    """A publisher on ``arcflight/<vehicle>/<topic>``, blocking under congestion (Zenoh's default
+    drops samples when a subscriber lags, which loses log data and makes two runs of one seed
+    differ; a dead subscriber does not block).
+
+    Express (not batched: sensor latency) unless ``record``: a topic that only the logger and
+    people watch (docs/bus.md, "Express and batched topics") is handed to Zenoh's transmit thread,
+    which batches what queues up: ~2 us a put in the caller instead of an express put's own TCP
+    send (~25 us, and a wake-up of the hub) on a loop's critical path."""
+    return session.declare_publisher(key_expr(vehicle, topic), express=not record,
                                      congestion_control=zenoh.CongestionControl.BLOCK)
 
 

@@ -187,8 +187,8 @@ class World:
         self._closers.append(self.session.close)
         if self.rig is not None:
             self.rig.serve(self.session)
-        self._pub_mocap, self._pub_truth = self._pub(bus.MOCAP_POSE), self._pub(bus.SIM_TRUTH)
-        self._pub_wrench = self._pub(bus.BOARD_WRENCH) if self.work is not None else None
+        self._pub_mocap, self._pub_truth = self._pub(bus.MOCAP_POSE), self._pub(bus.SIM_TRUTH, record=True)
+        self._pub_wrench = self._pub(bus.BOARD_WRENCH, record=True) if self.work is not None else None
         self.camera = camera_feed(cfg, self.scene is not None, rng[6], self.session, self._closers)
 
         if cfg.lockstep:
@@ -222,8 +222,8 @@ class World:
         self.mass_initial = self.plant.describe()["mass_kg"]
 
     # ------------------------------------------------------------------ wiring facts
-    def _pub(self, topic: str):
-        return bus.declare_publisher(self.session, self.cfg.vehicle.name, topic)
+    def _pub(self, topic: str, record: bool = False):
+        return bus.declare_publisher(self.session, self.cfg.vehicle.name, topic, record=record)
 
     @property
     def device_paths(self) -> dict[str, str]:

@@ -131,3 +131,28 @@ def test_mocap_samples_cross_two_sessions(hub_and_client):
         assert p.position[0] == pytest.approx(0.1 * p.seq, abs=2e-3)    # 0.2 mm noise, 10 sigma
     pub.undeclare()
     sub.undeclare()
+
+
+def test_a_record_publisher_batches_yet_delivers_every_sample_in_order_even_at_close(hub_and_client):
+    """Record topics (the logger's) are batched by Zenoh's transmit thread: a burst put faster than
+    the link sends still arrives whole and in order, and what is queued when the publishing session
+    closes is sent before it goes (the ground closes its session right after its last cycle)."""
+    hub, _, endpoint = hub_and_client
+    received: queue.Queue[bytes] = queue.Queue()
+    sub = hub.declare_subscriber(bus.key_expr("hquad", "ground/estimate"),
+                                 lambda sample: received.put(sample.payload.to_bytes()))
+    spoke = bus.open_session(connect=[endpoint])
+    pub = bus.declare_publisher(spoke, "hquad", "ground/estimate", record=True)
+    wait_until(lambda: pub.matching_status.matching, 5.0, what="the subscription to reach the client")
+    sent = [k.to_bytes(4, "little") * 50 for k in range(3000)]
+    for payload in sent:
+        pub.put(payload)
+    spoke.close()
+    got = []
+    while len(got) < len(sent):
+        try:
+            got.append(received.get(timeout=5.0))
+        except queue.Empty:
+            break
+    assert got == sent
+    sub.undeclare()
