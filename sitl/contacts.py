@@ -97,9 +97,13 @@ class ContactMonitor:
     def _name(self, body_id: int) -> str:
         return self._scene.name_of(body_id) or f"body{body_id}"
 
-    def update(self, t: float) -> None:
-        """Read this step's contact points (sim time ``t``, s, at the end of the step just taken)."""
-        self._velocities.append(pb.getBaseVelocity(self._vehicle, physicsClientId=self._cid)[0])
+    def update(self, t: float, velocity=None) -> None:
+        """Read this step's contact points (sim time ``t``, s, at the end of the step just taken);
+        ``velocity``: the vehicle's base velocity now, if the caller has read it (the plant's
+        snapshot, which its next step reuses), else it is read here."""
+        if velocity is None:
+            velocity = pb.getBaseVelocity(self._vehicle, physicsClientId=self._cid)[0]
+        self._velocities.append(velocity)
         touching: dict[int, list] = {}
         for point in pb.getContactPoints(bodyA=self._vehicle, physicsClientId=self._cid):
             if point[2] == self._vehicle or (point[8] > 0.0 and point[9] <= 0.0):

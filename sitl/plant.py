@@ -181,6 +181,10 @@ class Plant:
         """(body origin in {e}, body quaternion xyzw, base CoM in {e}) from PyBullet's base CoM frame."""
         return self._snapshot()[:3]
 
+    def base_velocity(self) -> tuple[float, float, float]:
+        """The base link's CoM velocity in {e} now (PyBullet's getBaseVelocity, from the snapshot)."""
+        return self._snapshot()[3]
+
     def base_com(self) -> tuple[float, float, float]:
         """The base link's centre of mass in {e} now (the point :attr:`extra_wrench` torques are about)."""
         return self._snapshot()[2]

@@ -145,3 +145,19 @@ def test_body_drag_opposes_the_air_relative_velocity(vehicle):
     for _ in range(round(0.1 / dt)):
         x -= (c1 * x + c2 * x * x) / m_total * dt
     assert v == pytest.approx(x, rel=2e-3)
+
+
+def test_base_velocity_is_pybullets_after_each_step(vehicle):
+    """Plant.base_velocity (the snapshot's) is exactly what PyBullet's own query gives now, after
+    steps of a tumbling, tilting vehicle and after a new pose (what the contact monitor used to read)."""
+    with Plant(vehicle, z0=2.0) as plant:
+        plant.set_pose((0.1, 0.2, 2.0), (math.cos(0.2), math.sin(0.2), 0.0, 0.0), velocity=(0.5, -0.3, 1.0),
+                       body_rates=(0.4, -1.0, 2.0))
+        plant.command([1.0, 2.0, 3.0, 4.0], [0.3, -0.2])
+        for k in range(50):
+            if k == 20:
+                plant.set_pose((0.0, 0.0, 3.0), (1.0, 0.0, 0.0, 0.0), velocity=(0.0, 0.0, -2.0))
+            plant.step()
+            got = plant.base_velocity()
+            assert got == pb.getBaseVelocity(plant.body_id, physicsClientId=plant.client)[0]
+        assert got[2] < -2.0      # falling faster than it was set going down

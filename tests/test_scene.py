@@ -374,3 +374,17 @@ def test_a_contact_event_carries_the_impact_velocity(client, drop):
     event = monitor.summary()["event_log"][0]
     assert event["vz"] == pytest.approx(-math.sqrt(2 * G * drop), abs=G * 2 * DT)
     assert event["speed"] == pytest.approx(-event["vz"], abs=1e-3)
+
+
+def test_the_impact_velocity_is_the_one_the_caller_read_when_it_gives_one(client):
+    """The world hands the monitor the plant's snapshot velocity (read once a step for the plant's
+    next step) instead of a second PyBullet query: the event's vz and speed are then that one."""
+    scene = build_scene(client, load_scene("open"))
+    vehicle, _ = falling_vehicle(client, 0.2)
+    monitor = ContactMonitor(client, vehicle, scene, expected="ground")
+    for k in range(1, round(0.6 / DT) + 1):
+        pb.stepSimulation(physicsClientId=client)
+        monitor.update(k * DT, (0.0, 3.0, -4.0))
+    event = monitor.summary()["event_log"][0]
+    assert (event["vz"], event["speed"]) == (-4.0, 5.0)
+    assert abs(event["t"] - math.sqrt(2 * 0.2 / G)) <= DT
