@@ -40,7 +40,8 @@ Stage 2, interior point (:mod:`.cone_ipm`, primal-dual with Nesterov-Todd scalin
 Mehrotra's corrector, exploiting that no constraint couples two rotors) on the conic form --
 robust where stage 1's switching does not settle (degenerate duals, rotors at the cones'
 apex).  From its iterates stage 1 is retried as a polish (its partition read off the
-iterate), which makes the result exact; short of IPM_TOL its best iterate within IPM_ACCEPT
+iterate's thrusts where its dual y agrees, once the iterate is near feasible: POLISH_FROM_*),
+which makes the result exact; short of IPM_TOL its best iterate within IPM_ACCEPT
 is taken; an iterate with phi(y) > n stops it (infeasible).
 
 Stage 3, degradation of an infeasible wrench: the same interior point on the exact-penalty
@@ -81,9 +82,19 @@ MU = 1e-10                      # the power's quadratic tie-break (units of thru
 MU_COLD_MANY = 1e-3
 NEWTON_STEPS_WARM = 5           # stage-1 step bound from a warm start
 WARM_RESIDUAL_MAX = 0.05        # a warm start this far off (scaled residual) is not tried
-NEWTON_STEPS_COLD = 24          # ... from a cold start (over the continuation)
+#: ... from a cold start (over the continuation), per rotor: vt3's cold successes need at most
+#: 12 steps but for 1 %, vt6's (two values of mu) up to 24 but for 3 % (tools/bench_vt_allocation)
+NEWTON_STEPS_COLD_PER_ROTOR = 4
 POLISH_STEPS = 4                # ... as stage 2's polish
-POLISH_FROM_GAP = 1e-5          # stage 2 tries the polish once its relative gap is below this
+#: stage 2 tries the polish at an iterate whose gap power - phi(y) is below POLISH_FROM_GAP
+#: (relative) and whose score (the interior point's relative residuals and gap) is below
+#: POLISH_FROM_SCORE: a primal iterate still far from A U = B has a meaningless power (vt3's
+#: cold wrenches spent 6 attempts, 22 steps at p50 without the score, 4 and 16 with it)
+POLISH_FROM_GAP = 1e-5
+POLISH_FROM_SCORE = 1e-3
+#: the polish's partition: a rotor is read off OFF or FULL only where the dual agrees (h_i beyond
+#: 1 by this), else in between -- vt6's first attempt then succeeds at p50 (2 attempts before)
+READOFF_H = 1e-4
 IPM_ITERATIONS = 30             # stage 2 and 3 iteration bounds
 IPM_TOL = 1e-10
 #: stage 2 ends without IPM_TOL (a breakdown or the bound near a degenerate optimum): its best
@@ -238,7 +249,8 @@ def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U):
         return 1, steps, False, True
     cold_start(pinv_all, b, y, part, rho)
     mus = np.array([MU]) if Mr.shape[0] == 3 else np.array([MU_COLD_MANY, MU])
-    ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, NEWTON_STEPS_COLD, math.inf, U)
+    ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus,
+                             NEWTON_STEPS_COLD_PER_ROTOR * Mr.shape[0], math.inf, U)
     steps += k
     if ok:
         return 1, steps, False, True
@@ -279,11 +291,12 @@ def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps):
             power = 0.0
             for i in range(n):
                 power += x[4 * i]
-            if power - bound <= POLISH_FROM_GAP * max(1.0, power):
+            if score <= POLISH_FROM_SCORE and power - bound <= POLISH_FROM_GAP * max(1.0, power):
                 for i in range(n):
                     r = math.sqrt(x[4 * i + 1] ** 2 + x[4 * i + 2] ** 2 + x[4 * i + 3] ** 2)
-                    part[i] = OFF if r < 1e-6 else (FULL if r > 1.0 - 1e-6 else BETWEEN)
-                    rho[i] = r
+                    off, full = h[i] < 1.0 - READOFF_H and r < 0.5, h[i] > 1.0 + READOFF_H and r > 0.5
+                    part[i] = OFF if off else (FULL if full else BETWEEN)
+                    rho[i] = min(r, 1.0)
                 ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, np.array([MU]),
                                          POLISH_STEPS, math.inf, U)
                 steps += k
