@@ -241,7 +241,7 @@ def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U):
     steps = 0
     if warm:
         ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, np.array([MU]),
-                                 NEWTON_STEPS_WARM, WARM_RESIDUAL_MAX, U)
+                                 NEWTON_STEPS_WARM, WARM_RESIDUAL_MAX, -1, U)
         steps += k
         if ok:
             return 1, steps, False, True
@@ -250,7 +250,7 @@ def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U):
     cold_start(pinv_all, b, y, part, rho)
     mus = np.array([MU]) if Mr.shape[0] == 3 else np.array([MU_COLD_MANY, MU])
     ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus,
-                             NEWTON_STEPS_COLD_PER_ROTOR * Mr.shape[0], math.inf, U)
+                             NEWTON_STEPS_COLD_PER_ROTOR * Mr.shape[0], math.inf, 2 * Mr.shape[0], U)
     steps += k
     if ok:
         return 1, steps, False, True
@@ -298,7 +298,7 @@ def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps):
                     part[i] = OFF if off else (FULL if full else BETWEEN)
                     rho[i] = min(r, 1.0)
                 ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, np.array([MU]),
-                                         POLISH_STEPS, math.inf, U)
+                                         POLISH_STEPS, math.inf, -1, U)
                 steps += k
                 if ok:
                     return 2, steps + it, False, True

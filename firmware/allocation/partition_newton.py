@@ -42,6 +42,10 @@ LIMIT_TOL = 1e-12               # limits met to this (units of thrust_max) in a 
 GAP_TOL = 1e-8                  # certified: power - phi(y) <= GAP_TOL max(1, power)
 RHO_STEP_CAP = 0.5              # largest change of a rho in one Newton step
 LINE_SEARCH_HALVINGS = 8
+#: a cold start whose residual still exceeds this after ``give_up_at`` steps is given up: of
+#: 1000 random feasible wrenches (seed 1) no vt3 and 5 vt6 cold successes had one above it after
+#: 2n steps, and 107 of 140 (vt3) and 63 of 165 (vt6) failures, which then skip the rest
+GIVE_UP_RESIDUAL = 1.0
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -207,10 +211,11 @@ def newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step) -> bool:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps, residual_max, U):
+def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps, residual_max, give_up_at, U):
     """Newton on the partition system for each mu of ``mus`` in turn, from (y, part, rho),
     switching rotors between OFF / BETWEEN / FULL; gives up at once if the start's residual
-    exceeds ``residual_max`` (a warm start from an unrelated wrench).  Returns (certified,
+    exceeds ``residual_max`` (a warm start from an unrelated wrench), and after ``give_up_at``
+    steps if it still exceeds GIVE_UP_RESIDUAL (-1: never).  Returns (certified,
     steps); when certified, U (n, 3) is the result and (y, part, rho) its state (the next warm
     start).  y, part, rho are changed in place either way."""
     n = Mr.shape[0]
@@ -240,6 +245,8 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
             if switched:
                 m = residual(Mr, cone, b, y, part, rho, mu, F, h, Q, inside, P, side, w, mid)
             size = max_abs(F, 6 + m)
+            if steps == give_up_at and size > GIVE_UP_RESIDUAL:
+                return False, steps
             if not switched and last and size < CERTIFY_FROM:
                 thrusts(Q, part, rho, U)
                 if certify(As, pinv_tab, cone[0], b, y, U, part, h) >= 0.0:
