@@ -82,9 +82,7 @@ MU = 1e-10                      # the power's quadratic tie-break (units of thru
 MU_COLD_MANY = 1e-3
 NEWTON_STEPS_WARM = 5           # stage-1 step bound from a warm start
 WARM_RESIDUAL_MAX = 0.05        # a warm start this far off (scaled residual) is not tried
-#: ... from a cold start (over the continuation), per rotor: vt3's cold successes need at most
-#: 12 steps but for 1 %, vt6's (two values of mu) up to 24 but for 3 % (tools/bench_vt_allocation)
-NEWTON_STEPS_COLD_PER_ROTOR = 4
+NEWTON_STEPS_COLD = 24          # ... from a cold start (over the continuation)
 POLISH_STEPS = 4                # ... as stage 2's polish
 #: stage 2 tries the polish at an iterate whose gap power - phi(y) is below POLISH_FROM_GAP
 #: (relative) and whose score (the interior point's relative residuals and gap) is below
@@ -241,7 +239,7 @@ def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U):
     steps = 0
     if warm:
         ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, np.array([MU]),
-                                 NEWTON_STEPS_WARM, WARM_RESIDUAL_MAX, -1, U)
+                                 NEWTON_STEPS_WARM, WARM_RESIDUAL_MAX, U)
         steps += k
         if ok:
             return 1, steps, False, True
@@ -250,7 +248,7 @@ def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U):
     cold_start(pinv_all, b, y, part, rho)
     mus = np.array([MU]) if Mr.shape[0] == 3 else np.array([MU_COLD_MANY, MU])
     ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus,
-                             NEWTON_STEPS_COLD_PER_ROTOR * Mr.shape[0], math.inf, 2 * Mr.shape[0], U)
+                             NEWTON_STEPS_COLD, math.inf, U)
     steps += k
     if ok:
         return 1, steps, False, True
@@ -298,7 +296,7 @@ def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps):
                     part[i] = OFF if off else (FULL if full else BETWEEN)
                     rho[i] = min(r, 1.0)
                 ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, np.array([MU]),
-                                         POLISH_STEPS, math.inf, -1, U)
+                                         POLISH_STEPS, math.inf, U)
                 steps += k
                 if ok:
                     return 2, steps + it, False, True

@@ -41,11 +41,14 @@ SWITCH_TOL = 1e-10              # rho or h this far beyond its set switches the 
 LIMIT_TOL = 1e-12               # limits met to this (units of thrust_max) in a certified result
 GAP_TOL = 1e-8                  # certified: power - phi(y) <= GAP_TOL max(1, power)
 RHO_STEP_CAP = 0.5              # largest change of a rho in one Newton step
+#: largest change of y in one Newton step, relative to max(1, ||y||): a trust region.  A rotor at
+#: full thrust makes U_i = d_i, which depends on the direction of g_i = A_i^T y only, so with
+#: several full the Newton matrix is near singular along y, and an uncapped step threw y to
+#: 1e11 (the optimum's is about 1), where the line search's last trial was taken: of 1000
+#: random feasible wrenches (seed 1) 131 (vt3) and 136 (vt6) cold starts failed so in 40 steps
+#: uncapped, 9 and 72 capped (10 and 102 in NEWTON_STEPS_COLD)
+Y_STEP_CAP = 0.5
 LINE_SEARCH_HALVINGS = 8
-#: a cold start whose residual still exceeds this after ``give_up_at`` steps is given up: of
-#: 1000 random feasible wrenches (seed 1) no vt3 and 5 vt6 cold successes had one above it after
-#: 2n steps, and 107 of 140 (vt3) and 63 of 165 (vt6) failures, which then skip the rest
-GIVE_UP_RESIDUAL = 1.0
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -172,9 +175,9 @@ def residual(Mr, cone, b, y, part, rho, mu, F, h, Q, inside, P, side, w, mid) ->
 
 
 @numba.njit(cache=True, error_model="numpy")
-def newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step) -> bool:
-    """The Newton step of the partition system into step[:6 + m]; False if it is singular or
-    not finite.  rho moves by at most RHO_STEP_CAP."""
+def newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step, y) -> bool:
+    """The Newton step of the partition system into step[:6 + m] at y; False if it is singular
+    or not finite.  rho moves by at most RHO_STEP_CAP, y by at most Y_STEP_CAP max(1, ||y||)."""
     n, size = Q.shape[0], 6 + m
     for r in range(size):
         for k in range(size):
@@ -204,18 +207,24 @@ def newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step) -> bool:
             big = max(big, abs(step[k]))
     if not math.isfinite(total):
         return False
+    scale = 1.0
     if big > RHO_STEP_CAP:
+        scale = RHO_STEP_CAP / big
+    ny = math.sqrt(dot(step, step, 6)) * scale
+    cap = Y_STEP_CAP * max(1.0, math.sqrt(dot(y, y, 6)))
+    if ny > cap:
+        scale *= cap / ny
+    if scale < 1.0:
         for k in range(size):
-            step[k] *= RHO_STEP_CAP / big
+            step[k] *= scale
     return True
 
 
 @numba.njit(cache=True, error_model="numpy")
-def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps, residual_max, give_up_at, U):
+def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps, residual_max, U):
     """Newton on the partition system for each mu of ``mus`` in turn, from (y, part, rho),
     switching rotors between OFF / BETWEEN / FULL; gives up at once if the start's residual
-    exceeds ``residual_max`` (a warm start from an unrelated wrench), and after ``give_up_at``
-    steps if it still exceeds GIVE_UP_RESIDUAL (-1: never).  Returns (certified,
+    exceeds ``residual_max`` (a warm start from an unrelated wrench).  Returns (certified,
     steps); when certified, U (n, 3) is the result and (y, part, rho) its state (the next warm
     start).  y, part, rho are changed in place either way."""
     n = Mr.shape[0]
@@ -245,8 +254,6 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
             if switched:
                 m = residual(Mr, cone, b, y, part, rho, mu, F, h, Q, inside, P, side, w, mid)
             size = max_abs(F, 6 + m)
-            if steps == give_up_at and size > GIVE_UP_RESIDUAL:
-                return False, steps
             if not switched and last and size < CERTIFY_FROM:
                 thrusts(Q, part, rho, U)
                 if certify(As, pinv_tab, cone[0], b, y, U, part, h) >= 0.0:
@@ -255,7 +262,7 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
                 break
             if steps >= max_steps:
                 return False, steps
-            if not newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step):
+            if not newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step, y):
                 return False, steps
             # backtracking on ||F||^2 (the last trial is taken regardless)
             f0, s = dot(F, F, 6 + m), 1.0
