@@ -78,8 +78,10 @@ from .small_linalg import all_finite, copy_into, mat_vec, max_abs
 MU = 1e-10                      # the power's quadratic tie-break (units of thrust_max)
 #: mu continued from a cold start where faces of optimal splits exist (n > 3): there the Newton
 #: matrix is near singular at MU until the partition is right; three rotors have none (the
-#: parallel-thrust system has 4 equations in 3 thrusts)
-MU_COLD_MANY = 1e-3
+#: parallel-thrust system has 4 equations in 3 thrusts).  Two steps down to MU, not one: straight
+#: from 1e-3 to MU the rotors in between at small rho switched back and forth (vt6, 1000 random
+#: feasible wrenches, seed 1: 102 cold failures in NEWTON_STEPS_COLD, 61 through 1e-6)
+MU_COLD_MANY = (1e-3, 1e-6)
 NEWTON_STEPS_WARM = 5           # stage-1 step bound from a warm start
 WARM_RESIDUAL_MAX = 0.05        # a warm start this far off (scaled residual) is not tried
 NEWTON_STEPS_COLD = 24          # ... from a cold start (over the continuation)
@@ -246,7 +248,7 @@ def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U):
     if parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U):
         return 1, steps, False, True
     cold_start(pinv_all, b, y, part, rho)
-    mus = np.array([MU]) if Mr.shape[0] == 3 else np.array([MU_COLD_MANY, MU])
+    mus = np.array([MU]) if Mr.shape[0] == 3 else np.array([MU_COLD_MANY[0], MU_COLD_MANY[1], MU])
     ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus,
                              NEWTON_STEPS_COLD, math.inf, U)
     steps += k
