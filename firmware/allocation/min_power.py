@@ -31,8 +31,9 @@ with D_i = dd_i/dg_i and Q = [A_i d_i]), switching a rotor whose rho or h leaves
 one point of a non-unique optimum (a hexacopter hovering has a 2-D face of optimal thrust
 splits) and moves the power by at most mu n / 2.  Warm-started from the previous call's
 (y, partition, rho), two steps suffice in flight; from a cold start first the parallel-thrust
-closed form (:func:`.partition_newton.parallel`), then Newton from the least-squares thrusts,
-mu first taken larger where faces of optimal splits exist (MU_COLD).  Accepted only when
+closed form (:func:`.partition_newton.parallel`), then Newton from the least-squares thrusts
+and, if that fails, from the force direction (:func:`.partition_newton.force_start`), mu first
+taken larger where faces of optimal splits exist (MU_COLD_MANY).  Accepted only when
 certified: U is formed, moved onto A U = B by the rotors in between, checked against the
 limits to LIMIT_TOL, and the gap power(U) - phi(y) is at most GAP_TOL (relative).
 
@@ -72,7 +73,8 @@ import numba
 import numpy as np
 
 from . import cone_ipm
-from .partition_newton import BETWEEN, FULL, LIMIT_TOL, OFF, cold_start, parallel, partition_newton, phi, terms
+from .partition_newton import (BETWEEN, FULL, LIMIT_TOL, OFF, cold_start, force_start, parallel, partition_newton, phi,
+                               terms)
 from .small_linalg import all_finite, copy_into, mat_vec, max_abs
 
 MU = 1e-10                      # the power's quadratic tie-break (units of thrust_max)
@@ -84,7 +86,10 @@ MU = 1e-10                      # the power's quadratic tie-break (units of thru
 MU_COLD_MANY = (1e-3, 1e-6)
 NEWTON_STEPS_WARM = 5           # stage-1 step bound from a warm start
 WARM_RESIDUAL_MAX = 0.05        # a warm start this far off (scaled residual) is not tried
-NEWTON_STEPS_COLD = 24          # ... from a cold start (over the continuation)
+#: ... from each of the two cold starts (over the continuation).  The second, from the force
+#: direction, settles half of vt3's and 38 of vt6's 61 wrenches (of 1000 random feasible ones,
+#: seed 1) the first leaves, at 10-12 steps (p50)
+NEWTON_STEPS_COLD = 24
 POLISH_STEPS = 4                # ... as stage 2's polish
 #: stage 2 tries the polish at an iterate whose gap power - phi(y) is below POLISH_FROM_GAP
 #: (relative) and whose score (the interior point's relative residuals and gap) is below
@@ -249,11 +254,13 @@ def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U):
         return 1, steps, False, True
     cold_start(pinv_all, b, y, part, rho)
     mus = np.array([MU]) if Mr.shape[0] == 3 else np.array([MU_COLD_MANY[0], MU_COLD_MANY[1], MU])
-    ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus,
-                             NEWTON_STEPS_COLD, math.inf, U)
-    steps += k
-    if ok:
-        return 1, steps, False, True
+    for start in range(2):
+        if start == 1 and not force_start(b, y, part, rho):
+            break
+        ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, NEWTON_STEPS_COLD, math.inf, U)
+        steps += k
+        if ok:
+            return 1, steps, False, True
     return _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps)
 
 

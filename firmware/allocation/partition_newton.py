@@ -366,3 +366,18 @@ def cold_start(pinv_all, b, y, part, rho) -> None:
         part[i] = FULL if nrm >= 1.0 else BETWEEN
         rho[i] = min(nrm, 1.0)
     mat_t_vec(pinv_all, unit, y)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def force_start(b, y, part, rho) -> bool:
+    """The second cold start: y = (F/||F||, 0) -- the parallel-thrust closed form's dual, h_i = 1
+    for every rotor whose tilt cone holds F -- every rotor in between at rho 0.5; False for a
+    pure torque (F = 0)."""
+    nf = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
+    if nf == 0.0:
+        return False
+    for k in range(3):
+        y[k], y[3 + k] = b[k] / nf, 0.0
+    for i in range(part.size):
+        part[i], rho[i] = BETWEEN, 0.5
+    return True
