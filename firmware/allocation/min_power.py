@@ -31,8 +31,9 @@ with D_i = dd_i/dg_i and Q = [A_i d_i]), switching a rotor whose rho or h leaves
 one point of a non-unique optimum (a hexacopter hovering has a 2-D face of optimal thrust
 splits) and moves the power by at most mu n / 2.  Warm-started from the previous call's
 (y, partition, rho), two steps suffice in flight; from a cold start first the parallel-thrust
-closed form (:func:`.partition_newton.parallel`), then Newton from the least-squares thrusts,
-mu first taken larger where faces of optimal splits exist (MU_COLD).  Accepted only when
+closed form (:func:`.partition_newton.parallel`), then Newton from the least-squares thrusts
+and, if that fails, from the force direction (:func:`.partition_newton.force_start`), mu first
+taken larger where faces of optimal splits exist (MU_COLD_MANY).  Accepted only when
 certified: U is formed, moved onto A U = B by the rotors in between, checked against the
 limits to LIMIT_TOL, and the gap power(U) - phi(y) is at most GAP_TOL (relative).
 
@@ -40,7 +41,8 @@ Stage 2, interior point (:mod:`.cone_ipm`, primal-dual with Nesterov-Todd scalin
 Mehrotra's corrector, exploiting that no constraint couples two rotors) on the conic form --
 robust where stage 1's switching does not settle (degenerate duals, rotors at the cones'
 apex).  From its iterates stage 1 is retried as a polish (its partition read off the
-iterate), which makes the result exact; short of IPM_TOL its best iterate within IPM_ACCEPT
+iterate's thrusts where its dual y agrees, once the iterate is near feasible: POLISH_FROM_*),
+which makes the result exact; short of IPM_TOL its best iterate within IPM_ACCEPT
 is taken; an iterate with phi(y) > n stops it (infeasible).
 
 Stage 3, degradation of an infeasible wrench: the same interior point on the exact-penalty
@@ -71,19 +73,33 @@ import numba
 import numpy as np
 
 from . import cone_ipm
-from .partition_newton import BETWEEN, FULL, LIMIT_TOL, OFF, cold_start, parallel, partition_newton, phi, terms
+from .partition_newton import (BETWEEN, FULL, LIMIT_TOL, OFF, cold_start, force_start, parallel, partition_newton, phi,
+                               terms)
 from .small_linalg import all_finite, copy_into, mat_vec, max_abs
 
 MU = 1e-10                      # the power's quadratic tie-break (units of thrust_max)
 #: mu continued from a cold start where faces of optimal splits exist (n > 3): there the Newton
 #: matrix is near singular at MU until the partition is right; three rotors have none (the
-#: parallel-thrust system has 4 equations in 3 thrusts)
-MU_COLD_MANY = 1e-3
+#: parallel-thrust system has 4 equations in 3 thrusts).  Two steps down to MU, not one: straight
+#: from 1e-3 to MU the rotors in between at small rho switched back and forth (vt6, 1000 random
+#: feasible wrenches, seed 1: 102 cold failures in NEWTON_STEPS_COLD, 61 through 1e-6)
+MU_COLD_MANY = (1e-3, 1e-6)
 NEWTON_STEPS_WARM = 5           # stage-1 step bound from a warm start
 WARM_RESIDUAL_MAX = 0.05        # a warm start this far off (scaled residual) is not tried
-NEWTON_STEPS_COLD = 24          # ... from a cold start (over the continuation)
+#: ... from each of the two cold starts (over the continuation).  The second, from the force
+#: direction, settles half of vt3's and 38 of vt6's 61 wrenches (of 1000 random feasible ones,
+#: seed 1) the first leaves, at 10-12 steps (p50)
+NEWTON_STEPS_COLD = 24
 POLISH_STEPS = 4                # ... as stage 2's polish
-POLISH_FROM_GAP = 1e-5          # stage 2 tries the polish once its relative gap is below this
+#: stage 2 tries the polish at an iterate whose gap power - phi(y) is below POLISH_FROM_GAP
+#: (relative) and whose score (the interior point's relative residuals and gap) is below
+#: POLISH_FROM_SCORE: a primal iterate still far from A U = B has a meaningless power (vt3's
+#: cold wrenches spent 6 attempts, 22 steps at p50 without the score, 4 and 16 with it)
+POLISH_FROM_GAP = 1e-5
+POLISH_FROM_SCORE = 1e-3
+#: the polish's partition: a rotor is read off OFF or FULL only where the dual agrees (h_i beyond
+#: 1 by this), else in between -- vt6's first attempt then succeeds at p50 (2 attempts before)
+READOFF_H = 1e-4
 IPM_ITERATIONS = 30             # stage 2 and 3 iteration bounds
 IPM_TOL = 1e-10
 #: stage 2 ends without IPM_TOL (a breakdown or the bound near a degenerate optimum): its best
@@ -237,11 +253,14 @@ def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U):
     if parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U):
         return 1, steps, False, True
     cold_start(pinv_all, b, y, part, rho)
-    mus = np.array([MU]) if Mr.shape[0] == 3 else np.array([MU_COLD_MANY, MU])
-    ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, NEWTON_STEPS_COLD, math.inf, U)
-    steps += k
-    if ok:
-        return 1, steps, False, True
+    mus = np.array([MU]) if Mr.shape[0] == 3 else np.array([MU_COLD_MANY[0], MU_COLD_MANY[1], MU])
+    for start in range(2):
+        if start == 1 and not force_start(b, y, part, rho):
+            break
+        ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, NEWTON_STEPS_COLD, math.inf, U)
+        steps += k
+        if ok:
+            return 1, steps, False, True
     return _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps)
 
 
@@ -279,11 +298,12 @@ def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps):
             power = 0.0
             for i in range(n):
                 power += x[4 * i]
-            if power - bound <= POLISH_FROM_GAP * max(1.0, power):
+            if score <= POLISH_FROM_SCORE and power - bound <= POLISH_FROM_GAP * max(1.0, power):
                 for i in range(n):
                     r = math.sqrt(x[4 * i + 1] ** 2 + x[4 * i + 2] ** 2 + x[4 * i + 3] ** 2)
-                    part[i] = OFF if r < 1e-6 else (FULL if r > 1.0 - 1e-6 else BETWEEN)
-                    rho[i] = r
+                    off, full = h[i] < 1.0 - READOFF_H and r < 0.5, h[i] > 1.0 + READOFF_H and r > 0.5
+                    part[i] = OFF if off else (FULL if full else BETWEEN)
+                    rho[i] = min(r, 1.0)
                 ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, np.array([MU]),
                                          POLISH_STEPS, math.inf, U)
                 steps += k

@@ -41,6 +41,13 @@ SWITCH_TOL = 1e-10              # rho or h this far beyond its set switches the 
 LIMIT_TOL = 1e-12               # limits met to this (units of thrust_max) in a certified result
 GAP_TOL = 1e-8                  # certified: power - phi(y) <= GAP_TOL max(1, power)
 RHO_STEP_CAP = 0.5              # largest change of a rho in one Newton step
+#: largest change of y in one Newton step, relative to max(1, ||y||): a trust region.  A rotor at
+#: full thrust makes U_i = d_i, which depends on the direction of g_i = A_i^T y only, so with
+#: several full the Newton matrix is near singular along y, and an uncapped step threw y to
+#: 1e11 (the optimum's is about 1), where the line search's last trial was taken: of 1000
+#: random feasible wrenches (seed 1) 131 (vt3) and 136 (vt6) cold starts failed so in 40 steps
+#: uncapped, 9 and 72 capped (10 and 102 in NEWTON_STEPS_COLD)
+Y_STEP_CAP = 0.5
 LINE_SEARCH_HALVINGS = 8
 
 
@@ -168,9 +175,9 @@ def residual(Mr, cone, b, y, part, rho, mu, F, h, Q, inside, P, side, w, mid) ->
 
 
 @numba.njit(cache=True, error_model="numpy")
-def newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step) -> bool:
-    """The Newton step of the partition system into step[:6 + m]; False if it is singular or
-    not finite.  rho moves by at most RHO_STEP_CAP."""
+def newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step, y) -> bool:
+    """The Newton step of the partition system into step[:6 + m] at y; False if it is singular
+    or not finite.  rho moves by at most RHO_STEP_CAP, y by at most Y_STEP_CAP max(1, ||y||)."""
     n, size = Q.shape[0], 6 + m
     for r in range(size):
         for k in range(size):
@@ -200,9 +207,16 @@ def newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step) -> bool:
             big = max(big, abs(step[k]))
     if not math.isfinite(total):
         return False
+    scale = 1.0
     if big > RHO_STEP_CAP:
+        scale = RHO_STEP_CAP / big
+    ny = math.sqrt(dot(step, step, 6)) * scale
+    cap = Y_STEP_CAP * max(1.0, math.sqrt(dot(y, y, 6)))
+    if ny > cap:
+        scale *= cap / ny
+    if scale < 1.0:
         for k in range(size):
-            step[k] *= RHO_STEP_CAP / big
+            step[k] *= scale
     return True
 
 
@@ -248,7 +262,7 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
                 break
             if steps >= max_steps:
                 return False, steps
-            if not newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step):
+            if not newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step, y):
                 return False, steps
             # backtracking on ||F||^2 (the last trial is taken regardless)
             f0, s = dot(F, F, 6 + m), 1.0
@@ -352,3 +366,18 @@ def cold_start(pinv_all, b, y, part, rho) -> None:
         part[i] = FULL if nrm >= 1.0 else BETWEEN
         rho[i] = min(nrm, 1.0)
     mat_t_vec(pinv_all, unit, y)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def force_start(b, y, part, rho) -> bool:
+    """The second cold start: y = (F/||F||, 0) -- the parallel-thrust closed form's dual, h_i = 1
+    for every rotor whose tilt cone holds F -- every rotor in between at rho 0.5; False for a
+    pure torque (F = 0)."""
+    nf = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
+    if nf == 0.0:
+        return False
+    for k in range(3):
+        y[k], y[3 + k] = b[k] / nf, 0.0
+    for i in range(part.size):
+        part[i], rho[i] = BETWEEN, 0.5
+    return True
