@@ -9,6 +9,12 @@ fault's length in s (0: from T to the end of the run).
     firmware-kill@6                  SIGKILL of the firmware (as a crash or the OOM killer)
     radio-blackout@6,for=2           no packet crosses the radio in either direction for 2 s
     rotor-loss@6,rotor=2,fraction=0  rotor 2 (1-based, as PX4's ``failure motor off -i 2``) gives 0 of its thrust
+    vision-kill@spindle+0.25         SIGKILL of the vision process 0.25 s after the tool's spindle first starts
+
+``T`` is either s of sim time or ``EVENT+DT``: DT s after the world first sees one of :data:`EVENTS`
+(a phase of the flight the world can tell from what it is commanded, so that a fault aimed at a
+phase follows it when the flight's timing changes).  A fault whose event never comes is never
+injected, and its judgement says so.
 
 This module is pure (no I/O but :func:`write_radio_loss_links`), so that the launcher, the world and
 the tests parse a fault the same way.
@@ -68,14 +74,19 @@ FAULTS: dict[str, FaultKind] = {
                             {"fraction": (0.8, 0.0, 1.0), "ramp": (3.0, 0.0, 600.0)}),
 }
 _INTEGER = {"rotor", "servo"}
+#: what the world can see happen, for ``NAME@EVENT+DT`` (sitl/fault_injection.py watches for it)
+EVENTS = {"spindle": "the tool's spindle first commanded on (|command| >= 0.1 at the actuator board): "
+                     "a tool mission's first approach starts (ground/work/mission.py turns it on there)"}
 
 
 @dataclass(frozen=True)
 class Fault:
-    """A fault to inject: ``name`` at ``t`` s of sim time, with every option of its kind."""
+    """A fault to inject: ``name`` at ``t`` s of sim time (or ``t`` s after the event ``after``, one of
+    :data:`EVENTS`), with every option of its kind."""
     name: str
     t: float
     options: tuple = ()          # ((key, value), ...) sorted, defaults filled in
+    after: str | None = None
 
     @property
     def kind(self) -> FaultKind:
@@ -86,14 +97,15 @@ class Fault:
 
     @property
     def end(self) -> float:
-        """Sim time the fault ends (inf: it lasts)."""
+        """When the fault ends (inf: it lasts): sim time, or s after its event as ``t`` is."""
         d = dict(self.options).get("for", 0.0)
         return self.t + d if d > 0 else math.inf
 
     def text(self) -> str:
         """The option text that parses back to this fault."""
         opts = "".join(f",{k}={v:g}" for k, v in self.options)
-        return f"{self.name}@{self.t:g}{opts}"
+        at = f"{self.after}+{self.t:g}" if self.after else f"{self.t:g}"
+        return f"{self.name}@{at}{opts}"
 
 
 def _number(text: str, what: str) -> float:
@@ -107,8 +119,9 @@ def _number(text: str, what: str) -> float:
 
 
 def parse_fault(text: str, duration: float | None = None) -> Fault:
-    """``NAME@T[,key=value...]`` into a :class:`Fault`; FaultError naming the problem (an unknown name
-    or option, a T that is not a finite time within the run's ``duration``, an option out of range)."""
+    """``NAME@T[,key=value...]`` (T: s of sim time, or ``EVENT+DT``) into a :class:`Fault`; FaultError naming
+    the problem (an unknown name, event or option, a T or DT that is not a finite time within the run's
+    ``duration``, an option out of range)."""
     name, at, rest = text.partition("@")
     name = name.strip()
     if name not in FAULTS:
@@ -116,10 +129,17 @@ def parse_fault(text: str, duration: float | None = None) -> Fault:
     if not at:
         raise FaultError(f"--fault {text!r}: no time: write {name}@T, T in s of sim time")
     t_text, *pairs = rest.split(",")
-    t = _number(t_text, f"--fault {text!r}: T")
+    head, plus, delay = t_text.partition("+")
+    after, what = None, "T"
+    if t_text.strip() in EVENTS or (plus and head.strip()[:1].isalpha()):     # EVENT or EVENT+DT
+        after, what = head.strip(), "DT"
+        if after not in EVENTS:
+            raise FaultError(f"--fault {text!r}: unknown event {after!r} (one of {', '.join(EVENTS)})")
+        t_text = delay if plus else "0"
+    t = _number(t_text, f"--fault {text!r}: {what}")
     if t < 0.0 or (duration is not None and t >= duration):
         within = f" and before the run's end ({duration:g} s)" if duration is not None else ""
-        raise FaultError(f"--fault {text!r}: T = {t:g} s must be >= 0{within}")
+        raise FaultError(f"--fault {text!r}: {what} = {t:g} s must be >= 0{within}")
     kind = FAULTS[name]
     values = {k: default for k, (default, _, _) in kind.options.items()}
     for pair in pairs:
@@ -134,7 +154,7 @@ def parse_fault(text: str, duration: float | None = None) -> Fault:
             kind_of = "an integer" if key in _INTEGER else "a number"
             raise FaultError(f"--fault {text!r}: {key} = {value} must be {kind_of} in [{lo:g}, {hi:g}]")
         values[key] = int(v) if key in _INTEGER else v
-    return Fault(name, t, tuple(sorted(values.items())))
+    return Fault(name, t, tuple(sorted(values.items())), after)
 
 
 def check_faults(faults, duration: float | None = None, rotors: int | None = None,
@@ -177,7 +197,8 @@ def write_radio_loss_links(base: str | Path, p_loss: float, out: Path) -> Path:
 def add_fault_options(ap: argparse.ArgumentParser) -> None:
     """--fault and --radio-loss, as `arcflight sitl` and ``python -m ground.launcher`` take them."""
     ap.add_argument("--fault", action="append", default=[], metavar="NAME@T[,key=value]",
-                    help=f"inject a fault at T s of sim time, judged in the summary (repeatable; docs/faults.md): "
+                    help=f"inject a fault at T s of sim time (or at EVENT+DT: {', '.join(EVENTS)}), judged in the "
+                         f"summary (repeatable; docs/faults.md): "
                          f"{', '.join(FAULTS)}")
     ap.add_argument("--radio-loss", type=float, metavar="P",
                     help="the radio loses each packet with probability P (both directions, seeded)")

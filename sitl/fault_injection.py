@@ -22,8 +22,14 @@ The events ride on the world's sensing schedule: the wrapped AHRS's ``next_event
 fault event's, and its ``emit`` applies the events due first (the world senses first in a step).  A
 world without faults is not touched at all (``python -m sitl`` installs the injector, sitl/__main__.py).
 
+A fault given at ``EVENT+DT`` (params/faults.py ``EVENTS``) has no time until the world sees its
+event: the wrapped actuator board reports the ``spindle`` event the first time the spindle's command
+reaches SPINDLE_ON (the board's sim time of the bytes that set it, :meth:`FaultInjector.saw`); its
+start and end are then that time plus DT (and its ``for``), scheduled like any other.
+
 Which state is in force follows from the faults active at ``t`` (start <= t < end), recomputed at
-each event, so overlapping faults combine.  :attr:`record` says what was done when (sitl.json).
+each event, so overlapping faults combine.  :attr:`record` says what was done when, and
+:attr:`events` when each event was seen (sitl.json).
 """
 from __future__ import annotations
 
@@ -39,10 +45,7 @@ from .sensors.mavlink2 import Mavlink2Packer
 from .sensors.timing import NEVER, to_ns
 
 RAMP_STEP_NS = 10_000_000       # a thrust sag re-commands the rotors every 10 ms while it ramps
-
-
-def _end_ns(f: Fault) -> int:
-    return to_ns(f.end) if math.isfinite(f.end) else NEVER
+SPINDLE_ON = 0.1                # |spindle command| (-1..1) from which the spindle counts as on (EVENTS)
 
 
 class _Wrapped:
@@ -97,6 +100,12 @@ class FaultyMocap(_Wrapped):
 
 
 class FaultyBoard(_Wrapped):
+    def feed(self, data: bytes, t: float) -> bool:
+        changed = self._device.feed(data, t)
+        if abs(self._device.spindle) >= SPINDLE_ON:
+            self._faults.saw("spindle", to_ns(t))
+        return changed
+
     @property
     def thrusts(self) -> list[float]:
         return [F * k for F, k in zip(self._device.thrusts, self._faults.thrust_scale)]
@@ -119,8 +128,10 @@ class FaultInjector:
         self.world, self.pids_file = world, pids_file
         self.faults = check_faults(faults, rotors=n_rotor, servos=n_servo)   # FaultError: not on this vehicle
         self.expendable = {f.kind.process for f in self.faults if f.kind.process}
-        times = {to_ns(f.t) for f in self.faults} | {_end_ns(f) for f in self.faults} - {NEVER}
-        self._events = sorted(times)
+        self.events: dict[str, float] = {}          # event -> sim time it was first seen (s)
+        self._seen_ns: dict[str, int] = {}
+        self._events = sorted(({self._start_ns(f) for f in self.faults} | {self._end_ns(f) for f in self.faults})
+                              - {NEVER})
         self.next_event_ns = self._events[0] if self._events else NEVER
         self.record: list[dict] = []
         self.packer = Mavlink2Packer(world.cfg.sensors.ahrs.sysid, world.cfg.sensors.ahrs.compid)
@@ -141,12 +152,38 @@ class FaultInjector:
                 world.server.expendable |= self.expendable
 
     # ------------------------------------------------------------------ events
+    def _start_ns(self, f: Fault) -> int:
+        """When ``f`` starts (ns of sim time): its T, or DT after its event (NEVER before the event is seen)."""
+        if f.after is None:
+            return to_ns(f.t)
+        seen = self._seen_ns.get(f.after)
+        return NEVER if seen is None else seen + to_ns(f.t)
+
+    def _end_ns(self, f: Fault) -> int:
+        if not math.isfinite(f.end):
+            return NEVER
+        if f.after is None:
+            return to_ns(f.end)
+        start = self._start_ns(f)
+        return NEVER if start == NEVER else start + to_ns(f.end - f.t)
+
+    def saw(self, event: str, t_ns: int) -> None:
+        """The world saw ``event`` (params.faults.EVENTS) at ``t_ns``: the faults waiting for it are scheduled
+        (the first sighting counts; later ones change nothing)."""
+        if event in self._seen_ns:
+            return
+        self._seen_ns[event], self.events[event] = t_ns, t_ns * 1e-9
+        waiting = [f for f in self.faults if f.after == event]
+        self._events = sorted((set(self._events) | {self._start_ns(f) for f in waiting}
+                               | {self._end_ns(f) for f in waiting}) - {NEVER})
+        self.next_event_ns = min(self.next_event_ns, self._events[0]) if self._events else self.next_event_ns
+
     def apply(self, t_ns: int) -> None:
         """The faults' starts and ends due by ``t_ns``, and a ramping sag's next step."""
         while self._events and self._events[0] <= t_ns:
             self._events.pop(0)
         now = t_ns * 1e-9
-        active = {i for i, f in enumerate(self.faults) if to_ns(f.t) <= t_ns < _end_ns(f)}
+        active = {i for i, f in enumerate(self.faults) if self._start_ns(f) <= t_ns < self._end_ns(f)}
         stuck_before = dict(self.stuck_servos)
         for i in sorted(active - self._active):
             self._start(self.faults[i], now)
@@ -178,7 +215,7 @@ class FaultInjector:
             i = f.get("servo") - 1
             self.stuck_servos[i] = entry["angle_rad"] = list(self.world.board._device.arm_angles)[i]
         elif f.name == "thrust-sag":
-            self._ramps.append((f, to_ns(f.t + f.get("ramp"))))
+            self._ramps.append((f, self._start_ns(f) + to_ns(f.get("ramp"))))
         self.record.append(entry)
 
     def _signal(self, name: str, sig: str) -> dict:
@@ -209,7 +246,8 @@ class FaultInjector:
                 scale[f.get("rotor") - 1] *= f.get("fraction")
         for f, end in self._ramps:
             ramp = f.get("ramp")
-            done = 1.0 if ramp <= 0 else min(1.0, (t_ns - to_ns(f.t)) / (end - to_ns(f.t)))
+            start = self._start_ns(f)
+            done = 1.0 if ramp <= 0 else min(1.0, (t_ns - start) / (end - start))
             k = 1.0 - done * (1.0 - f.get("fraction"))
             scale = [s * k for s in scale]
         for i in list(self.stuck_servos):
@@ -221,7 +259,7 @@ class FaultInjector:
 
     def summary(self) -> dict:
         """For sitl.json: what was done when, and what the sensor faults withheld."""
-        return {"injected": self.record, "ahrs_bytes_dropped": self.ahrs_bytes_dropped,
+        return {"injected": self.record, "events": self.events, "ahrs_bytes_dropped": self.ahrs_bytes_dropped,
                 "ahrs_nan_frames": self.ahrs_nan_frames, "ahrs_frozen_frames": self.ahrs_frozen_frames,
                 "mocap_samples_dropped": self.mocap_samples_dropped,
                 "mocap_samples_frozen": self.mocap_samples_frozen}

@@ -21,6 +21,7 @@ import params
 from params.faults import FAULTS, FaultError, check_faults, check_radio_loss, parse_fault, write_radio_loss_links
 from sitl.fault_injection import FaultInjector
 from sitl.link_models import XBeeRadio
+from sitl.sensors.timing import NEVER
 
 from tests.netutil import free_tcp_port
 
@@ -257,3 +258,82 @@ def test_a_process_fault_signals_the_program_in_the_pids_file(tmp_path):
     inj = FaultInjector(world, ["ground-kill@1"], tmp_path / "pids.json")     # no ground in the file
     _at(world, inj, 1.0)
     assert "could not send SIGKILL to ground" in inj.record[0]["error"]
+
+
+# ----------------------------------------------------------------------------- faults at a flight's phase (EVENT+DT)
+class _Board:
+    """A stand-in actuator board: ``feed`` sets the spindle command the bytes carry."""
+
+    def __init__(self):
+        self.thrusts, self.arm_angles, self.manipulator_angle, self.spindle = [4.0] * 4, [0.1, -0.2], None, 0.0
+
+    def feed(self, data: bytes, t: float) -> bool:
+        self.spindle = float(data.decode())
+        return True
+
+
+def test_a_fault_after_an_event_parses_and_prints_back():
+    f = parse_fault("vision-kill@spindle+0.25", duration=30)
+    assert (f.after, f.t, f.kind.process) == ("spindle", 0.25, "vision") and parse_fault(f.text()) == f
+    assert parse_fault("vision-kill@spindle") == parse_fault("vision-kill@spindle+0")
+    b = parse_fault("radio-blackout@spindle+1,for=2")
+    assert b.end == 3.0 and b.text() == "radio-blackout@spindle+1,for=2"
+    assert parse_fault("rotor-loss@6e+0").t == 6.0 and parse_fault("rotor-loss@6e+0").after is None
+
+
+@pytest.mark.parametrize("text, says", [
+    ("vision-kill@spindel+1", "unknown event 'spindel' (one of spindle)"),
+    ("vision-kill@spindle+soon", "DT: 'soon' is not a number"),
+    ("vision-kill@spindle+-1", "DT = -1 s must be >= 0 and before the run's end (13.3 s)"),
+    ("vision-kill@spindle+13.3", "before the run's end"),
+    ("vision-kill@spindle+inf", "not a finite number"),
+])
+def test_a_bad_event_fault_is_refused_saying_why(text, says):
+    with pytest.raises(FaultError) as exc:
+        check_faults([text], duration=13.3)
+    assert says in str(exc.value) and text in str(exc.value)
+
+
+def test_a_fault_after_the_spindle_starts_waits_for_it_and_follows_it(tmp_path):
+    world, _ = _world()
+    world.board = _Board()
+    proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (tmp_path / "pids.json").write_text(json.dumps({"vision": proc.pid}))
+        inj = FaultInjector(world, ["vision-kill@spindle+0.25", "radio-blackout@spindle+1,for=2"],
+                            tmp_path / "pids.json")
+        assert inj.next_event_ns == NEVER                       # no time before the event
+        for t in (1.0, 5.0, 9.0):
+            _at(world, inj, t)
+        world.board.feed(b"0.05", 9.5)                          # the neutral pulse's dither: not on
+        _at(world, inj, 10.0)
+        assert inj.record == [] and inj.events == {} and proc.poll() is None
+        world.board.feed(b"1.0", 11.81)                         # the approach: spindle on
+        assert inj.events == {"spindle": pytest.approx(11.81)} and inj.next_event_ns == round(12.06e9)
+        _at(world, inj, 12.0)
+        assert proc.poll() is None
+        _at(world, inj, 12.06)
+        assert proc.wait(10) == -signal.SIGKILL
+        world.board.feed(b"0.0", 13.0)
+        world.board.feed(b"1.0", 20.0)                          # a later start changes nothing
+        assert inj.events == {"spindle": pytest.approx(11.81)}
+        _at(world, inj, 12.81)
+        assert world.radio.a_to_b.channel[0] == 1.0             # the blackout: 1 s after the event, for 2 s
+        _at(world, inj, 14.81)
+        assert world.radio.a_to_b.channel[0] == 0.01
+        assert [(e["fault"], round(e["t"], 2)) for e in inj.record] == [
+            ("vision-kill@spindle+0.25", 12.06), ("radio-blackout@spindle+1,for=2", 12.81),
+            ("radio-blackout@spindle+1,for=2", 14.81)]
+        assert inj.summary()["events"] == {"spindle": pytest.approx(11.81)}
+    finally:
+        proc.kill()
+
+
+def test_a_fault_whose_event_never_comes_is_never_injected():
+    world, _ = _world()
+    world.board = _Board()
+    inj = FaultInjector(world, ["rotor-loss@spindle+0,rotor=2"])
+    for t in np.arange(0.0, 30.0, 0.5):
+        world.board.feed(b"0.0", t)
+        _at(world, inj, t)
+    assert inj.record == [] and world.board.thrusts == [4.0] * 4
