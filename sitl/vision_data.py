@@ -225,10 +225,12 @@ def _degrade(img: np.ndarray, rng) -> np.ndarray:
     return img
 
 
-def render_view(cfg, world: World, cam: Camera, rng: np.random.Generator) -> dict:
-    """One frame and its labels: {image, labels [(cls, box)], ignored [(cls, box)], marks, pose}."""
+def render_view(cfg, world: World, cam: Camera, rng: np.random.Generator,
+                distance_spans: tuple[float, float] = DISTANCE_SPANS) -> dict:
+    """One frame and its labels: {image, labels [(cls, box)], ignored [(cls, box)], marks, pose}, the camera
+    ``distance_spans`` (design spans, log-uniform) from the aimed point."""
     u, v = world.marks[rng.integers(len(world.marks))]
-    lo, hi = np.log(DISTANCE_SPANS[0] * world.base_span), np.log(DISTANCE_SPANS[1] * world.base_span)
+    lo, hi = np.log(distance_spans[0] * world.base_span), np.log(distance_spans[1] * world.base_span)
     distance = float(np.exp(rng.uniform(lo, hi)))
     view = distance * 1.6                                   # about the width the frame sees
     kind = rng.random()
@@ -268,12 +270,16 @@ def render_view(cfg, world: World, cam: Camera, rng: np.random.Generator) -> dic
 
 
 def views(cfg, frames: int, seed: int, lighting: str = "train",
-          design: MarkDesign | None = None, hard_negatives: bool = False) -> Iterator[dict]:
+          design: MarkDesign | None = None, hard_negatives: bool = False,
+          distance_spans: tuple[float, float] = DISTANCE_SPANS) -> Iterator[dict]:
     """``frames`` labelled views (:func:`render_view` dicts, plus ``lighting``), VIEWS_PER_WORLD per world,
     lit as ``lighting`` (one of :data:`LIGHTINGS`); crosses of ``design`` (default the scene's) scaled per world;
     ``hard_negatives``: each board also carries 6-14 of :data:`sitl.board_texture.HARD_NEGATIVES` (lines, L-,
     T- and V-shapes, broken lines, bars, dots: the detector's false alarms); without them a seed's views are
-    those it gave before they existed."""
+    those it gave before they existed; ``distance_spans`` (default :data:`DISTANCE_SPANS`) narrows the camera's
+    distances, e.g. to the far views where small crosses are missed (the default's views are unchanged)."""
+    if not 0 < distance_spans[0] <= distance_spans[1]:
+        raise ValueError(f"distance_spans {distance_spans} must be 0 < near <= far")
     design = scene_design() if design is None else design
     rng = np.random.default_rng(seed)
     done = 0
@@ -283,7 +289,7 @@ def views(cfg, frames: int, seed: int, lighting: str = "train",
         cam.lighting = _lighting(rng, lighting, cfg)
         try:
             for _ in range(min(VIEWS_PER_WORLD, frames - done)):
-                view = render_view(cfg, world, cam, rng)
+                view = render_view(cfg, world, cam, rng, distance_spans)
                 view["lighting"] = cam.lighting.__dict__
                 done += 1
                 yield view

@@ -22,7 +22,7 @@ from pathlib import Path
 import cv2
 
 from params.camera_schema import load_camera
-from sitl.vision_data import CLASSES, LIGHTINGS, views
+from sitl.vision_data import CLASSES, DISTANCE_SPANS, LIGHTINGS, views
 
 
 def yolo_line(cls: int, box, width: int, height: int) -> str:
@@ -32,14 +32,16 @@ def yolo_line(cls: int, box, width: int, height: int) -> str:
 
 
 def generate(out: Path, split: str, frames: int, seed: int, lighting: str = "train",
-             camera_file: str = "camera", progress: bool = True, hard_negatives: bool = False) -> Path:
+             camera_file: str = "camera", progress: bool = True, hard_negatives: bool = False,
+             distance_spans: tuple[float, float] = DISTANCE_SPANS) -> Path:
     """Render ``frames`` labelled frames into ``out`` (split ``split``); returns the meta file."""
     cfg = load_camera(camera_file)
     for sub in ("images", "labels"):
         (out / sub / split).mkdir(parents=True, exist_ok=True)
     (out / "meta").mkdir(parents=True, exist_ok=True)
     meta = []
-    for done, view in enumerate(views(cfg, frames, seed, lighting, hard_negatives=hard_negatives)):
+    for done, view in enumerate(views(cfg, frames, seed, lighting, hard_negatives=hard_negatives,
+                                         distance_spans=distance_spans)):
         name = f"{done:05d}"
         h, w = view["image"].shape[:2]
         cv2.imwrite(str(out / "images" / split / f"{name}.png"), view["image"])
@@ -51,7 +53,8 @@ def generate(out: Path, split: str, frames: int, seed: int, lighting: str = "tra
     if progress:
         print(file=sys.stderr)
     path = out / "meta" / f"{split}.json"
-    path.write_text(json.dumps({"seed": seed, "lighting": lighting, "hard_negatives": hard_negatives, "frames": meta}, indent=1))
+    path.write_text(json.dumps({"seed": seed, "lighting": lighting, "hard_negatives": hard_negatives,
+                                "distance_spans": list(distance_spans), "frames": meta}, indent=1))
     (out / "data.yaml").write_text(
         f"path: {out.resolve()}\ntrain: images/train\nval: images/val\n"
         f"names:\n" + "".join(f"  {i}: {n}\n" for i, n in enumerate(CLASSES)))
@@ -68,8 +71,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--camera", default="camera", help="camera file (default params/sensors/camera.yaml)")
     ap.add_argument("--hard-negatives", action="store_true",
                     help="6-14 more strokes a board that are not crosses (lines, L-, T-, V-shapes, broken lines, bars, dots)")
+    ap.add_argument("--distance", type=float, nargs=2, default=DISTANCE_SPANS, metavar=("NEAR", "FAR"),
+                    help=f"camera distances in cross sizes (log-uniform; default {DISTANCE_SPANS[0]:g} {DISTANCE_SPANS[1]:g}: "
+                         "0.15-0.6 m for 30 mm crosses); e.g. 11 20 for far views, where small crosses are missed")
     a = ap.parse_args(argv)
-    generate(a.out, a.split, a.frames, a.seed, a.lighting, a.camera, hard_negatives=a.hard_negatives)
+    generate(a.out, a.split, a.frames, a.seed, a.lighting, a.camera, hard_negatives=a.hard_negatives,
+             distance_spans=tuple(a.distance))
     return 0
 
 

@@ -17,7 +17,10 @@ TTFNet set them: a Gaussian peak per object on its class's score map (elliptical
 on the scores; the box learnt in the centre's cell and its two nearest neighbours (YOLOv5's
 assignment, offsets in [-0.5, 1.5] of a cell) with a GIoU loss on the decoded box plus L1 on
 the offsets and log sizes.  AdamW, one-cycle learning rate, one CPU thread by default
-(``--threads``; on a shared machine one thread does the most work per CPU second).
+(``--threads``; on a shared machine one thread does the most work per CPU second).  ``--minutes M``
+trains for M minutes of wall clock instead of a number of epochs (``--epochs`` is then the most):
+the one-cycle schedule runs on the elapsed fraction of M (:func:`one_cycle_lr`), so that the
+learning rate has come down when the time is up however fast the shared machine lets it go.
 
 Scoring: the threshold is the lowest at which each class keeps precision and recall >= 0.98 (issue 12's
 aim) on ``val``, else the one with the best F1 there (ground.vision.evaluation.best_threshold);
@@ -195,6 +198,16 @@ def loss(raw, batch, torch) -> tuple:
     return l_score + l_box, float(l_score.detach()), float(l_box.detach())
 
 
+def one_cycle_lr(frac: float, peak: float, warmup: float = 0.1, div: float = 25.0, final_div: float = 1e4) -> float:
+    """The learning rate at ``frac`` (0..1) of a one-cycle schedule (torch's OneCycleLR's cosine shape and
+    defaults): from peak / div up to ``peak`` over the first ``warmup``, then down to peak / div / final_div."""
+    frac = min(max(frac, 0.0), 1.0)
+    lo, end = peak / div, peak / div / final_div
+    if frac < warmup:
+        return lo + (peak - lo) * (1.0 - np.cos(np.pi * frac / warmup)) / 2.0
+    return end + (peak - end) * (1.0 + np.cos(np.pi * (frac - warmup) / (1.0 - warmup))) / 2.0
+
+
 def evaluate(detector: Detector, frames, threshold: float | None = None):
     """Match the detector's boxes (at a low threshold) to the labels: per-class scores for metrics."""
     rows = []
@@ -218,7 +231,7 @@ def _val_line(net, exported_cls, val) -> str:
 
 
 def train(data: Path, out: Path, epochs: int, batch_size: int, seed: int, init: Path | None = None,
-          lr: float = 2e-3, eval_every: int = 10, threads: int = 1) -> dict:
+          lr: float = 2e-3, eval_every: int = 10, threads: int = 1, minutes: float | None = None) -> dict:
     import torch
 
     torch.manual_seed(seed)
@@ -232,18 +245,28 @@ def train(data: Path, out: Path, epochs: int, batch_size: int, seed: int, init: 
         load_onnx_weights(net, init)
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=5e-4)
     steps = epochs * int(np.ceil(len(frames) / batch_size))
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
+    sched = None if minutes else torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
     rows, cols = CROP_H // STRIDE, CROP_W // STRIDE
     t0, c0 = time.perf_counter(), time.process_time()
+    budget_s = 60.0 * minutes if minutes else None
     history = []
     for epoch in range(epochs):
+        if budget_s is not None and time.perf_counter() - t0 >= budget_s:
+            break
         net.train()
         if init is not None:   # fine-tuning: the folded batch norms stay the identity
             for m in net.modules():
                 if isinstance(m, torch.nn.BatchNorm2d):
                     m.eval()
         order, sums = rng.permutation(len(frames)), np.zeros(3)
+        seen = 0
         for s in range(0, len(order), batch_size):
+            if budget_s is not None:
+                frac = (time.perf_counter() - t0) / budget_s
+                if frac >= 1.0:
+                    break
+                for g in opt.param_groups:
+                    g["lr"] = one_cycle_lr(frac, lr)
             blobs, batch = [], []
             for k in order[s:s + batch_size]:
                 img, labels, ignored = _crop(*frames[k], rng)
@@ -253,17 +276,25 @@ def train(data: Path, out: Path, epochs: int, batch_size: int, seed: int, init: 
             opt.zero_grad()
             total.backward()
             opt.step()
-            sched.step()
+            if sched is not None:
+                sched.step()
             sums += np.array([float(total.detach()), l_score, l_box]) * len(blobs)
-        sums /= len(frames)
-        line = (f"epoch {epoch + 1}/{epochs}  loss {sums[0]:.4f} (score {sums[1]:.4f}, box {sums[2]:.4f})  "
+            seen += len(blobs)
+        if not seen:
+            break
+        sums /= seen
+        done = budget_s is not None and time.perf_counter() - t0 >= budget_s
+        cut = f" (time up after {seen} frames)" if seen < len(frames) else ""
+        line = (f"epoch {epoch + 1}/{epochs}{cut}  loss {sums[0]:.4f} (score {sums[1]:.4f}, box {sums[2]:.4f})  "
                 f"{time.process_time() - c0:.0f} s CPU, {time.perf_counter() - t0:.0f} s")
-        if val and ((epoch + 1) % eval_every == 0 or epoch + 1 == epochs):
+        if val and ((epoch + 1) % eval_every == 0 or epoch + 1 == epochs or done):
             line += "\n  " + _val_line(net, exported_cls, val)
             out.mkdir(parents=True, exist_ok=True)
             torch.save(net.state_dict(), out / "marks.pt")   # the weights so far (not shipped)
         history.append(round(float(sums[0]), 4))
         print(line, flush=True)
+        if done:
+            break
     train_s, cpu_s = time.perf_counter() - t0, time.process_time() - c0
     out.mkdir(parents=True, exist_ok=True)
     torch.save(net.state_dict(), out / "marks.pt")
@@ -271,7 +302,7 @@ def train(data: Path, out: Path, epochs: int, batch_size: int, seed: int, init: 
     export(net, exported_cls, model_path, 0.5)
     report = {"init": init.name if init is not None else None,
               "parameters": int(sum(p.numel() for p in net.parameters())), "train_frames": len(frames),
-              "epochs": epochs, "batch": batch_size, "lr": lr, "crop": f"{CROP_W}x{CROP_H}",
+              "epochs": len(history), "batch": batch_size, "lr": lr, "minutes": minutes, "crop": f"{CROP_W}x{CROP_H}",
               "train_s": round(train_s, 1), "train_cpu_s": round(cpu_s, 1), "threads": threads, "seed": seed,
               "loss": history}
     return score(data, model_path, report)
@@ -308,17 +339,20 @@ def main(argv: list[str] | None = None) -> int:
                     help="torch's CPU threads (default 1: on the loaded shared machine 2 threads spent over 3x the CPU "
                          "time of one on the same epoch, waiting for each other)")
     ap.add_argument("--eval-every", type=int, default=10, help="epochs between scores on val while training")
+    ap.add_argument("--minutes", type=float,
+                    help="train for this many minutes of wall clock (--epochs the most), the one-cycle schedule on the "
+                         "elapsed time: on a shared machine the learning rate is down when the time is up")
     ap.add_argument("--score-only", action="store_true",
                     help="no training: choose the threshold of --out/marks.onnx on val and score it again")
     a = ap.parse_args(argv)
     if a.score_only:
         old = a.out / "marks.json"
         kept = {k: v for k, v in json.loads(old.read_text()).items()
-                if k in ("init", "parameters", "train_frames", "epochs", "batch", "lr", "crop", "train_s",
+                if k in ("init", "parameters", "train_frames", "epochs", "batch", "lr", "minutes", "crop", "train_s",
                          "train_cpu_s", "threads", "seed", "loss")} if old.exists() else {}
         report = score(a.data, a.out / "marks.onnx", kept)
     else:
-        report = train(a.data, a.out, a.epochs, a.batch, a.seed, a.init, a.lr, a.eval_every, a.threads)
+        report = train(a.data, a.out, a.epochs, a.batch, a.seed, a.init, a.lr, a.eval_every, a.threads, a.minutes)
     print(json.dumps({k: report.get(k) for k in ("model_bytes", "train_s", "train_cpu_s")} | {
         s: {k: report[s][k] for k in ("precision", "recall", "map50")} for s in ("val", "heldout") if s in report}))
     return 0
