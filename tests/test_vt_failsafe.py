@@ -100,6 +100,15 @@ class VtRig:
                            s.velocity.copy(), np.array(s.thrusts)))
         self.k += 1
 
+    @classmethod
+    def hovering(cls, seconds: float, z0: float = 1.0) -> "VtRig":
+        """A rig whose vehicle starts at ``z0``, is armed after 0.1 s and holds it for ``seconds``."""
+        rig = cls(z0=z0)
+        rig.run(0.1)
+        rig.arm()
+        rig.run(seconds)
+        return rig
+
     def run(self, seconds: float) -> None:
         for _ in range(round(seconds / DT)):
             self.cycle()
@@ -119,10 +128,7 @@ def tilt_deg(eta) -> float:
 @pytest.fixture(scope="module")
 def hover_loss():
     """Hovering at 1 m (3 s), then no uplink for 8 s."""
-    rig = VtRig(z0=1.0)
-    rig.run(0.1)
-    rig.arm()
-    rig.run(3.0)
+    rig = VtRig.hovering(3.0)
     t_loss = rig.t
     rig.uplink = False
     rig.run(8.0)
@@ -189,10 +195,7 @@ def test_uplink_loss_armed_on_the_ground_stays_there_level_and_disarms():
 
 
 def test_kill_in_the_hover_cuts_every_motor_in_the_cycle_that_reads_it():
-    rig = VtRig(z0=1.0)
-    rig.run(0.1)
-    rig.arm()
-    rig.run(1.5)
+    rig = VtRig.hovering(1.5)
     assert rig.board.thrusts and sum(rig.board.thrusts) > 0.8 * rig.v.mass * params.GRAVITY
     rig.cycle(rig.commands.kill())
     assert rig.fw.mode == Mode.TERMINATED

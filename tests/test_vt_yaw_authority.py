@@ -39,10 +39,7 @@ def kick(rig: VtRig, yaw_rate: float) -> None:
 
 @pytest.mark.parametrize("yaw_rate", [2.0, 4.0])
 def test_a_yaw_rate_kick_in_the_hover_dies_out(yaw_rate):
-    rig = VtRig(z0=1.0)
-    rig.run(0.1)
-    rig.arm()
-    rig.run(2.0)
+    rig = VtRig.hovering(2.0)
     t_kick = rig.t
     kick(rig, yaw_rate)
     rig.run(2.0)
@@ -59,10 +56,7 @@ def test_a_yaw_rate_kick_in_the_hover_dies_out(yaw_rate):
 
 
 def test_a_yaw_kick_before_the_failsafe_touch_down_lands_without_a_hop():
-    rig = VtRig(z0=1.0)
-    rig.run(0.1)
-    rig.arm()
-    rig.run(2.0)
+    rig = VtRig.hovering(2.0)
     t_loss = rig.t
     rig.uplink = False
     while rig.plant.state().position[2] > rig.z_ground + 0.2:      # 0.4 s above the ground at 0.5 m/s
