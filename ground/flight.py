@@ -28,8 +28,10 @@ import numpy as np
 from firmware.mavlink_codec import REJECTIONS, Signing
 from firmware.setpoint import SetpointLimits
 from params import ParamError, bus, flown_mass, load_gains, load_scene, load_vehicle, standing_height
+from params.link_schema import load_links
 from params.lockstep_client import LockstepClient, LockstepError, SimulationEnded
 from params.lockstep_port import carried, open_port
+from params.radio_timing import RadioTiming
 from params.signing_key import RADIO_LINK_ID, SigningKeyError, default_key_path, load_key, open_signing
 from params.signing_key import add_arguments as add_signing_arguments
 
@@ -67,12 +69,14 @@ class GroundFlight:
     """One vehicle's position loop, its radio and its bus topics."""
 
     def __init__(self, vehicle, gains, experiment, radio, session, gcs: GcsListen = GcsListen(),
-                 with_manipulator: bool = False, scene=None, signing: Signing | None = None):
+                 with_manipulator: bool = False, scene=None, signing: Signing | None = None,
+                 radio_timing: RadioTiming | None = None):
         """``experiment``: an Experiment script, or None for the interactive scenario (a GCS flies, on
         the endpoint ``gcs`` says;
         ``with_manipulator``: the vehicle carries its arm, which the GCS then commands; ``scene``: the
         world's scene file, whose registered board a tool vehicle works on, chapter 5);
-        ``signing``: the radio's MAVLink 2 signing (None: unsigned)."""
+        ``signing``: the radio's MAVLink 2 signing (None: unsigned); ``radio_timing``: the radio's
+        configuration, which the TIMESYNC offset models (ground/clock_sync.py)."""
         self.v = vehicle
         wants_arm = experiment.with_manipulator if experiment is not None else with_manipulator
         carries_arm = wants_arm and vehicle.manipulator is not None
@@ -81,7 +85,8 @@ class GroundFlight:
         self.theta_H0 = self.loop.arc.theta_hat      # each interactive flight starts from it
         # the setpoint's forces saturated to what the firmware accepts (its limits, from the same file)
         self.link = VehicleLink(radio, signing,
-                                thrust_total=SetpointLimits.for_vehicle(vehicle, tilt_max=math.pi).f_pz_max)
+                                thrust_total=SetpointLimits.for_vehicle(vehicle, tilt_max=math.pi).f_pz_max,
+                                radio_timing=radio_timing)
         self.interactive = None if experiment is not None else Interactive(
             self.link, standing_height(vehicle), gcs,
             vehicle.manipulator if carries_arm else None,
@@ -333,7 +338,7 @@ def run_realtime(flight: GroundFlight, radio, duration: float) -> int:
 
 
 def main(argv: list[str] | None = None, make_flight=None, module: str = "ground.flight") -> int:
-    """The program.  ``make_flight(vehicle, experiment, radio, session, gcs, signing)``: another family's
+    """The program.  ``make_flight(vehicle, experiment, radio, session, gcs, signing, radio_timing=)``: another family's
     loop in place of :class:`GroundFlight` (ground/vt_flight.py's program is this one with its own)."""
     ap = argparse.ArgumentParser(prog=f"python -m {module}", description=__doc__.split("\n\n")[0])
     ap.add_argument("--vehicle", default="hquad")
@@ -344,6 +349,9 @@ def main(argv: list[str] | None = None, make_flight=None, module: str = "ground.
     ap.add_argument("--radio", required=True, help="serial device of the ground's radio (a pty in SITL, or "
                                                    "lockstep:radio when the world carries it in its lockstep frames)")
     ap.add_argument("--baud", type=int, default=115200)
+    ap.add_argument("--links", default="default",
+                    help="the radio's configuration (params/links/ name or path: the XBee's baud, packetisation and "
+                         "air rate), from which the TIMESYNC offset models the uplink's delay")
     ap.add_argument("--lockstep", help="SITL lockstep address host:port (omit on hardware / real time)")
     ap.add_argument("--bus", default=bus.DEFAULT_ENDPOINT, help="Zenoh endpoint of the ground bus hub")
     ap.add_argument("--gcs-ports", default="14550,14540",
@@ -372,6 +380,7 @@ def main(argv: list[str] | None = None, make_flight=None, module: str = "ground.
         if not args.unsigned:
             key, state_file = open_signing(args.signing_key, args.signing_state, "ground")
             signing = Signing(key, RADIO_LINK_ID, time.time, store=state_file)
+        radio_timing = RadioTiming.from_params(load_links(args.links).radio)
         radio = open_port(args.radio, args.baud, "radio")
         if carried(radio) and not args.lockstep:
             raise ValueError(f"--radio {args.radio} is carried by the lockstep link: it needs --lockstep")
@@ -390,10 +399,10 @@ def main(argv: list[str] | None = None, make_flight=None, module: str = "ground.
         logging.getLogger("ground.radio").warning("the radio is unsigned (--unsigned): anyone on its channel "
                                                   "can command the vehicle")
     if make_flight is not None:
-        flight = make_flight(vehicle, exp, radio, session, gcs, signing)
+        flight = make_flight(vehicle, exp, radio, session, gcs, signing, radio_timing=radio_timing)
     else:
         flight = GroundFlight(vehicle, gains, exp, radio, session, gcs, with_manipulator=args.manipulator,
-                              scene=scene, signing=signing)
+                              scene=scene, signing=signing, radio_timing=radio_timing)
     try:
         if args.lockstep:
             return run_lockstep(flight, radio, args.lockstep)

@@ -276,8 +276,8 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
             run.start("vision", ["-m", "ground.vision", "--vehicle", vehicle, "--bus", bus_ep, "--scene", exp.scene,
                                  "--out", str(out / "vision.json")])
         run.start("ground", ["-m", ground_program(vehicle), "--vehicle", vehicle, "--scenario", scenario,
-                             "--radio", dev["radio-ground"], "--bus", bus_ep, *lock, *ground_signing, *gains_args,
-                             *(["--duration", str(duration)] if duration is not None else [])])
+                             "--radio", dev["radio-ground"], "--links", str(links), "--bus", bus_ep, *lock,
+                             *ground_signing, *gains_args, *(["--duration", str(duration)] if duration is not None else [])])
         run.fly(scenario, wall0, quiet, ("firmware", "ground")[0 if firmware else 1:])
         time.sleep(0.3)   # the logger drains what is still in flight
         exit_codes = {name: p.poll() for name, p in run.procs.items()}

@@ -31,10 +31,10 @@ class QuadGroundFlight(VtGroundFlight):
     """One quadcopter's ground loop on the rig (see the module docstring); ``experiment`` a
     :class:`ground.rig.scenarios.RigScenario` (the GCS's interactive mode is not this family's)."""
 
-    def __init__(self, vehicle, experiment, radio, session, gcs_ports=None, signing=None):
+    def __init__(self, vehicle, experiment, radio, session, gcs_ports=None, signing=None, radio_timing=None):
         if experiment is None:
             raise ValueError(f"vehicle '{vehicle.name}' flies the rig's scenarios only (no interactive mode)")
-        super().__init__(vehicle, experiment, radio, session, gcs_ports, signing)
+        super().__init__(vehicle, experiment, radio, session, gcs_ports, signing, radio_timing)
         self.gains = load_quad_gains(vehicle.name)
         self._setpoint = None
 

@@ -67,7 +67,8 @@ def launch_rig(scenario: str, seed: int = 1, duration: float | None = None, out:
                                "--actuators", dev["actuators"], "--params-file", str(out / "firmware-params.json"),
                                *lock, *fw_signing, *gains_args])
         run.start("ground", ["-m", "ground.quad_flight", "--vehicle", vehicle, "--scenario", scenario,
-                             "--radio", dev["radio-ground"], "--bus", bus_ep, *lock, *ground_signing, *gains_args,
+                             "--radio", dev["radio-ground"], "--links", str(links), "--bus", bus_ep, *lock,
+                             *ground_signing, *gains_args,
                              "--duration", str(sc.duration)])
         run.start("rig", ["-m", "ground.rig", "--scenario", scenario, "--vehicle", vehicle, "--rig", RIG,
                           "--region", REGION, "--bus", bus_ep, *lock, "--status", str(out / "rig.json"),

@@ -36,6 +36,9 @@ from firmware.setpoint import (ETA_DDOT_SCALE, ETA_DOT_SCALE, ETA_SCALE, F_SCALE
                                FLAG_YAW_VALID, YAW_SCALE)
 from params.mavlink_dialect import ARM_DISARM_FORCE, dialect
 
+from params.radio_timing import RadioTiming
+
+from .clock_sync import TIMESYNC_WINDOW, ClockSync
 from .position_loop import VehicleSetpoint
 from .vehicle_commands import CommandSender, VehicleCommand
 
@@ -44,7 +47,6 @@ GROUND_SYSID, GROUND_COMPID = 255, 190
 VEHICLE_SYSID = 1
 log = logging.getLogger("ground.radio")
 VEHICLE_LOST_S = 5.0
-TIMESYNC_WINDOW = 8          # TIMESYNC answers (1 Hz) whose least round trip gives the clock offset
 """No HEARTBEAT from the firmware (1 Hz) for this long: the vehicle is lost.  MAVLink's heartbeat
 protocol: on RF telemetry links a system is considered disconnected when four or five of its 1 Hz
 heartbeats are not received (one lost at random on a lossy radio is no loss of the vehicle)."""
@@ -98,10 +100,13 @@ class VehicleView:
 class VehicleLink:
     """MAVLink framing on top of a byte port with ``write(bytes)`` (a serial port, a pty, a test double)."""
 
-    def __init__(self, port, signing: Signing | None = None, thrust_total: float | None = None):
+    def __init__(self, port, signing: Signing | None = None, thrust_total: float | None = None,
+                 radio_timing: RadioTiming | None = None):
         """``signing``: the radio's MAVLink 2 signing (None: an unsigned radio, every frame taken);
         ``thrust_total``: the rotors' total thrust (N), beyond which the firmware refuses a setpoint's
-        forces (firmware/setpoint.SetpointLimits): they are saturated to it here, flagged SATURATED."""
+        forces (firmware/setpoint.SetpointLimits): they are saturated to it here, flagged SATURATED;
+        ``radio_timing``: the radio's configuration, with which the TIMESYNC offset models the uplink's
+        delay (ground/clock_sync.py; None: Cristian's symmetric estimate)."""
         self.port = port
         self.thrust_total = thrust_total
         d = dialect()
@@ -114,9 +119,8 @@ class VehicleLink:
         self.view = VehicleView()
         self._seq = 0
         self._next_heartbeat = self._next_timesync = 0.0
-        self._timesync_sent: int | None = None     # ts1 of the request in flight, ns of the local clock
-        self._timesync: deque[tuple[float, float]] = deque(maxlen=TIMESYNC_WINDOW)   # (rtt, offset)
-        self.clock_offset_s: float | None = None   # firmware clock minus the local clock, from TIMESYNC
+        self.sync = ClockSync(radio_timing)         # firmware clock minus the local clock, from TIMESYNC
+        self._burst = 0                             # bytes written since the last heartbeat(): this cycle's
         # the caller's times are on the bus clock; TIMESYNC is measured on this host's clock: the same
         # clock but in a real-time SITL run, where run_realtime gives ground/bus_clock.py's
         self.clock = SameClock()
@@ -184,12 +188,14 @@ class VehicleLink:
         n = self.port.write(frame)    # what the radio's buffer took (the lockstep DONE counts exactly that)
         self.encoder.seq = (self.encoder.seq + 1) % 256
         self.bytes_out += n
+        self._burst += n
         return n
 
     def heartbeat(self, now: float) -> int:
-        """Call every cycle: commands that timed out are resent; a GCS heartbeat at 1 Hz; a TIMESYNC request
-        at 10 Hz until TIMESYNC_WINDOW answers are in (the offset settles within a second of the start),
-        then at 1 Hz."""
+        """Call every cycle, after its setpoint: commands that timed out are resent; a GCS heartbeat at 1 Hz;
+        a TIMESYNC request at 10 Hz until TIMESYNC_WINDOW answers are in (the offset settles within a
+        second of the start), then at 1 Hz.  The request is the last write of the cycle's burst (whose
+        transit the offset models)."""
         self._now = max(self._now, now)
         self.commands.poll(now)
         n = 0
@@ -199,28 +205,22 @@ class VehicleLink:
             n += self._send(d.MAVLink_heartbeat_message, d.MAV_TYPE_GCS, d.MAV_AUTOPILOT_INVALID, 0, 0,
                             d.MAV_STATE_ACTIVE, 3)
         if now >= self._next_timesync:
-            self._next_timesync = now + (1.0 if len(self._timesync) == TIMESYNC_WINDOW else 0.1)
-            self._timesync_sent = max(1, round(self.clock.local_now(now) * 1e9))
-            n += self._send(d.MAVLink_timesync_message, 0, self._timesync_sent)
+            self._next_timesync = now + (1.0 if self.sync.answers == TIMESYNC_WINDOW else 0.1)
+            ts1 = max(1, round(self.clock.local_now(now) * 1e9))
+            n += self._send(d.MAVLink_timesync_message, 0, ts1)
+            self.sync.sent(ts1, self.clock.local_now(now), self._burst)
+        self.sync.wrote(self.clock.local_now(now), self._burst)
+        self._burst = 0
         return n
+
+    @property
+    def clock_offset_s(self) -> float | None:
+        """The firmware's clock minus this host's (s), from TIMESYNC; None before the first answer."""
+        return self.sync.offset_s
 
     def vehicle_us(self, t: float) -> int:
         """Bus-clock time ``t`` (a capture time) on the vehicle's clock, us, low 32 bits."""
         return round((self.clock.to_local(t) + (self.clock_offset_s or 0.0)) * 1e6) & 0xFFFFFFFF
-
-    def _on_timesync(self, m, now: float) -> None:
-        """The firmware's answer (tc1 its clock): offset = tc1 - (ts1 + rtt/2) of the answer of least round
-        trip among the last TIMESYNC_WINDOW (Cristian's: queueing on the radio, which is what makes a
-        round trip long, is rarely symmetric; a low-passed mean kept its bias, 30-50 ms here)."""
-        if m.tc1 == 0 or m.ts1 != self._timesync_sent:
-            return
-        self._timesync_sent = None
-        rtt = self.clock.local_now(now) - m.ts1 * 1e-9
-        offset = m.tc1 * 1e-9 - (m.ts1 * 1e-9 + 0.5 * rtt)
-        if self.clock_offset_s is not None and abs(offset - self.clock_offset_s) > 0.5:
-            self._timesync.clear()                # a restart of either program
-        self._timesync.append((rtt, offset))
-        self.clock_offset_s = min(self._timesync)[1]
 
     def _transmit_command(self, command: int, confirmation: int, params: tuple) -> None:
         self._send(self.d.MAVLink_command_long_message, VEHICLE_SYSID, 1, command, confirmation, *params)
@@ -299,7 +299,7 @@ class VehicleLink:
             v.messages += 1
             v.t = now
             if kind == "TIMESYNC":
-                self._on_timesync(m, now)
+                self.sync.answer(m.ts1, m.tc1, self.clock.local_now(now))
             elif kind == "HEARTBEAT":
                 v.heartbeat_t = now
                 v.armed = bool(m.base_mode & self.d.MAV_MODE_FLAG_SAFETY_ARMED)

@@ -54,10 +54,12 @@ class VtGroundFlight(GroundFlight):
     The H-quad's :class:`~ground.flight.GroundFlight` lends it its mocap queue, telemetry and text relay and
     its shutdown; its position loop and setpoint are not used."""
 
-    def __init__(self, vehicle, experiment, radio, session, gcs: GcsListen = GcsListen(), signing=None):
-        """``signing``: the radio's MAVLink 2 signing (None: unsigned), as the H-quad's."""
+    def __init__(self, vehicle, experiment, radio, session, gcs: GcsListen = GcsListen(), signing=None,
+                 radio_timing=None):
+        """``signing``: the radio's MAVLink 2 signing (None: unsigned), ``radio_timing`` its configuration,
+        as the H-quad's."""
         self.v = vehicle
-        self.link = VtVehicleLink(radio, signing)
+        self.link = VtVehicleLink(radio, signing, radio_timing=radio_timing)
         self.velocity = AlphaBeta()
         self.interactive = None if experiment is not None else VtInteractive(
             self.link, standing_height(vehicle), gcs)

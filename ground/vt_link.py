@@ -43,8 +43,8 @@ def _counts(values, scale: float) -> tuple[list[int], bool]:
 class VtVehicleLink(VehicleLink):
     """MAVLink to a vector-thrust vehicle's firmware (see the module docstring)."""
 
-    def __init__(self, port, signing=None):
-        super().__init__(port, signing)
+    def __init__(self, port, signing=None, radio_timing=None):
+        super().__init__(port, signing, radio_timing=radio_timing)
         self.theta_hat = np.full(10, np.nan)       # nothing heard yet
         self.wrench = np.zeros(6)
         self._state_seq = 0

@@ -132,7 +132,7 @@ def test_without_an_anchor_the_bus_clock_is_the_monotonic_clock_for_good():
 def _answer(link: VehicleLink, offset: float, up: float, down: float, t_local: float) -> None:
     """One TIMESYNC exchange sent at local time t_local, ``up`` s to the vehicle, ``down`` s back."""
     link.heartbeat(t_local)                               # a request (they are 1 s apart here)
-    ts1 = link._timesync_sent
+    ts1 = round(t_local * 1e9)                            # stamped on this host's clock (SameClock here)
     tc1 = round((ts1 * 1e-9 + up + offset) * 1e9)
     vehicle = dialect().MAVLink(None, 1, 1)
     link.feed(vehicle.timesync_encode(tc1, ts1).pack(vehicle), t_local + up + down)
