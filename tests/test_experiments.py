@@ -10,6 +10,8 @@ attach.  `make experiments` flies the full-length versions.
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import pytest
 
@@ -45,6 +47,20 @@ def test_circle_smooth(circle):
     assert s["rate_hf_std_deg_s"] <= 1.0, s["rate_hf_std_deg_s_axes"]
     assert s["position_rms_m"] <= 0.005, s["position_rms_m"]
     assert s["attitude_rms_deg"]["roll"] <= 0.5 and s["attitude_rms_deg"]["yaw"] <= 0.5, s["attitude_rms_deg"]
+
+
+def test_circle_latency_at_its_floor(runs, circle):
+    """Issue 16's latency aim: mocap-to-actuator p50 within 2 ms of the modelled chain's floor
+    (tools/latency_floor.py, run as its users run it), and the stamps' clock error, the ground's
+    TIMESYNC offset as the firmware sees it, within half a firmware cycle (ground/clock_sync.py;
+    Cristian's symmetric estimate was 6.67 ms off here, and the probe, one mocap period off, read 16.3 ms)."""
+    latency = json.loads((runs / "circle" / "sitl.json").read_text())["mocap_to_actuator_ms"]
+    out = subprocess.run([sys.executable, "-m", "tools.latency_floor"], capture_output=True, text=True, timeout=60,
+                         check=True).stdout
+    floor = next(float(line.split()[1]) for line in out.splitlines() if line.startswith("floor"))
+    assert latency["clock_error_ambiguous"] == 0, latency
+    assert abs(latency["clock_error_ms"]) <= 0.5e3 / 300, latency
+    assert abs(latency["p50"] - floor) <= 2.0, (latency, floor)
 
 
 def test_tunnel(runs):
