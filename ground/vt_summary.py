@@ -6,7 +6,9 @@ Added to summary.json (:func:`ground.summary.summarise`) when the log has ``vt_e
   (DEBUG_FLOAT_ARRAY "THETA_L", 5 Hz), Theta = [m, m r_g, Ixx, Ixy, Ixz, Iyy, Iyz, Izz] (inertia about O);
 * ``mass_true_kg``, ``com_error_m`` = |r_g_hat - r_g|, ``inertia_error_max_rel`` = the largest relative
   error of the moments Ixx, Iyy, Izz (the products are near 0 in the file: a relative error means nothing there),
-  against the vehicle file (params.vt_schema.inertia_origin_matrix);
+  against the vehicle file (params.vt_schema.inertia_origin_matrix); the whole tensor, products included, as
+  ``inertia_error_tensor_rel`` = ||I_hat - I||_2 / ||I||_2 (spectral norms: the largest error of the torque
+  I w over unit w, relative to the largest moment's), and ``inertia_product_error_max_kg_m2``;
 * the power figure of seed 2.5 (Figure 2.10, firmware/allocation/power.py) over the scored window, on the
   plant's *true* rotor states (sim/truth, 120 Hz): E1 = sum_i F_i of this vehicle, and E2 of a one-axis tilting
   tricopter making the same wrench B = A U (U_i = F_i d_i(alpha_i, beta_i) of the true angles):
@@ -19,11 +21,12 @@ import numpy as np
 
 from firmware.allocation.power import one_axis_matrix, one_axis_power, power_figures
 from firmware.allocation.vector_thrust import VectorThrustGeometry, rotor_directions, wrench
-from firmware.control.vt_dynamics import THETA_NAMES, theta_of
+from firmware.control.vt_dynamics import THETA_NAMES, inertia_from_theta, theta_of
 from params import load_vehicle
 from params.vt_schema import inertia_origin_matrix
 
 MOMENTS = (0, 3, 5)        # Ixx, Iyy, Izz in Theta's inertia block
+PRODUCTS = (1, 2, 4)       # Ixy, Ixz, Iyz
 
 
 def estimate_metrics(theta_hat: np.ndarray, vehicle) -> dict:
@@ -35,7 +38,10 @@ def estimate_metrics(theta_hat: np.ndarray, vehicle) -> dict:
             "com_estimate_m": com.tolist(), "com_error_m": float(np.linalg.norm(com - np.asarray(vehicle.com))),
             "inertia_estimate": dict(zip(THETA_NAMES[4:], i_est.tolist())),
             "inertia_error_max_rel": float(np.max(np.abs(i_est[list(MOMENTS)] - i_true[list(MOMENTS)])
-                                                  / np.abs(i_true[list(MOMENTS)])))}
+                                                  / np.abs(i_true[list(MOMENTS)]))),
+            "inertia_error_tensor_rel": float(np.linalg.norm(inertia_from_theta(theta_hat) - inertia_from_theta(truth), 2)
+                                              / np.linalg.norm(inertia_from_theta(truth), 2)),
+            "inertia_product_error_max_kg_m2": float(np.max(np.abs(i_est[list(PRODUCTS)] - i_true[list(PRODUCTS)])))}
 
 
 def power_series(thrusts: np.ndarray, angles: np.ndarray, vehicle) -> tuple[np.ndarray, np.ndarray] | None:

@@ -27,6 +27,7 @@ def test_spiral_from_the_seeds_start_tracks_and_estimates_within_the_aims(vehicl
     assert abs(r["mass_estimate_kg"] - r["mass_true_kg"]) <= 0.02 * r["mass_true_kg"]
     assert r["com_error_m"] <= 0.005
     assert r["inertia_error_max_rel"] <= 0.10
+    assert r["inertia_error_tensor_rel"] <= 0.10          # products included: the torque I w off by <= 10 %
     assert r["saturated_fraction_scored"] == 0.0
     if vehicle == "vt3":
         assert r["e1_below_e2_fraction"] == 1.0

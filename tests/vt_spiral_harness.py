@@ -25,10 +25,9 @@ import params
 from firmware.allocation.power import one_axis_matrix, one_axis_power, power_figures
 from firmware.allocation.vector_thrust import VectorThrustAllocator
 from firmware.control.vt_arc import VectorThrustARC, spiral_reference
-from firmware.control.vt_dynamics import THETA_NAMES, theta_of
 from firmware.frames import euler_from_rot, rot_from_quat
+from ground.vt_summary import estimate_metrics
 from params.vt_gain_schema import load_vt_gains
-from params.vt_schema import inertia_origin_matrix
 from sitl.vt_plant import VectorThrustPlant
 
 CONTROL_HZ, MOCAP_HZ, PHYSICS_HZ = 300.0, 120.0, 1200.0
@@ -47,7 +46,6 @@ def run(vehicle: str = "vt3", duration: float = 40.0, score_from: float = 10.0, 
     alloc = VectorThrustAllocator.from_vehicle(v)
     A2 = one_axis_matrix(alloc.geometry.positions, alloc.geometry.gamma, alloc.geometry.spin_dirs,
                          alloc.geometry.k) if v.geometry.arms == 3 else None
-    truth = theta_of(v.mass, v.com, inertia_origin_matrix(v))
     sd_pos, sd_vel, sd_att, sd_rate = (0.0005, 0.005, math.radians(0.1), math.radians(0.5)) if noise else (0, 0, 0, 0)
     from firmware.frames import quat_from_rot, rot_be
     log = {k: [] for k in ("t", "e_pos", "e_att", "theta", "e1", "e2", "saturated")}
@@ -95,16 +93,11 @@ def run(vehicle: str = "vt3", duration: float = 40.0, score_from: float = 10.0, 
     use = t >= score_from
     e_pos, e_att = np.array(log["e_pos"])[use], np.array(log["e_att"])[use]
     th = np.array(log["theta"])[-1]
-    I_true, I_est = truth[4:], th[4:]
-    moments = [0, 3, 5]                      # Ixx, Iyy, Izz in the I block
     out = {
         "vehicle": vehicle, "sim_s": duration, "score_from_s": score_from,
         "position_rms_m": float(np.sqrt(np.mean(np.sum(e_pos ** 2, axis=1)))),
         "attitude_rms_deg": dict(zip(("roll", "pitch", "yaw"), np.degrees(np.sqrt(np.mean(e_att ** 2, axis=0))).tolist())),
-        "mass_estimate_kg": float(th[0]), "mass_true_kg": v.mass,
-        "com_estimate_m": (th[1:4] / th[0]).tolist(), "com_error_m": float(np.linalg.norm(th[1:4] / th[0] - v.com)),
-        "inertia_estimate": dict(zip(THETA_NAMES[4:], I_est.tolist())),
-        "inertia_error_max_rel": float(np.max(np.abs(I_est[moments] - I_true[moments]) / np.abs(I_true[moments]))),
+        **estimate_metrics(th, v),
         "saturated_fraction": float(np.mean(log["saturated"])),
         "saturated_fraction_scored": float(np.mean(np.array(log["saturated"])[use])),
     }
