@@ -12,6 +12,8 @@ never crashed on).  Everything the loop knows goes on the ground bus
 
 The radio is MAVLink 2 signed with the key of --signing-key (default
 ~/.config/arcflight/signing.key, `arcflight signing init`; docs/radio.md, "Signing").
+--links names the radio's configuration (params/links/, default: the XBee pair of docs/radio.md),
+from which the TIMESYNC offset models the uplink's delay (docs/radio.md, "Clock sync").
 """
 from __future__ import annotations
 
