@@ -17,6 +17,13 @@ penetrating but pushes, with the current one).  So the stamp is the end of
 the physics step in which the bodies met.  Each logged event also carries the vehicle's
 velocity in {e} at that step (``vz``, ``speed``, m/s): whether a contact with the ground was a
 landing or a crash is the scorer's call (ground/summary.py), from the speed and the phase.
+
+A step in which the vehicle cannot touch anything skips PyBullet's query (about 3 us of a
+~20 us step): given the base's CoM, the monitor knows the query would return no point when
+the vehicle's bounding sphere (:func:`vehicle_reach`) plus :data:`QUERY_MARGIN_M` is above
+every ground plane and outside the box around the static bodies (:class:`_Surroundings`).
+Any other body in the world (a dynamic one, a jointed one, a tilted plane) keeps the query
+in every step.
 """
 from __future__ import annotations
 
@@ -30,6 +37,82 @@ import pybullet as pb
 from .scene import Scene
 
 EVENT_LOG_MAX = 200   # events kept in the summary's log; the counts include all
+#: how much farther than its bounding sphere the vehicle must be from every body for a step's
+#: contact query to be known empty: PyBullet keeps manifold points up to its contact breaking
+#: threshold (0.02 m) beyond contact, shapes carry a collision margin of a few cm, and the vehicle
+#: moves a few mm in a step (from the previous step's positions, where the points are found)
+QUERY_MARGIN_M = 0.2
+_REVOLUTE_OR_FIXED = (pb.JOINT_REVOLUTE, pb.JOINT_FIXED)
+
+
+def _corner_reach(client_id: int, body: int, link: int, centre) -> float:
+    """The farthest corner of a link's AABB from ``centre`` (m): no point of the link is farther."""
+    lo, hi = pb.getAABB(body, link, physicsClientId=client_id)
+    return math.sqrt(sum(max(abs(l - c), abs(h - c)) ** 2 for l, h, c in zip(lo, hi, centre)))
+
+
+def vehicle_reach(client_id: int, body: int) -> float | None:
+    """A bound (m) on the distance of every point of a multibody from its base's CoM, whatever
+    its revolute joints' angles (None with a prismatic or other joint).
+
+    The base's points keep their distance from the CoM; a link's points turn about its joint,
+    so they keep theirs from the joint's pivot, which is at most its parent's pivot bound plus
+    the pivots' distance from the CoM."""
+    com = pb.getBasePositionAndOrientation(body, physicsClientId=client_id)[0]
+    reach = _corner_reach(client_id, body, -1, com)
+    pivot_bound = {-1: (com, 0.0)}     # link -> (its pivot now, bound on its distance from the CoM)
+    for j in range(pb.getNumJoints(body, physicsClientId=client_id)):
+        info = pb.getJointInfo(body, j, physicsClientId=client_id)
+        if info[2] not in _REVOLUTE_OR_FIXED:
+            return None
+        parent_pivot, parent_bound = pivot_bound[info[16]]
+        pivot = pb.getLinkState(body, j, computeForwardKinematics=True, physicsClientId=client_id)[4]
+        bound = parent_bound + math.dist(parent_pivot, pivot)
+        pivot_bound[j] = (pivot, bound)
+        reach = max(reach, bound + _corner_reach(client_id, body, j, pivot))
+    return reach
+
+
+class _Surroundings:
+    """Where the vehicle's CoM may be for it to touch nothing: above the ground planes (z up,
+    through their base position) and outside the box around the static single-link bodies,
+    both by the vehicle's reach plus :data:`QUERY_MARGIN_M`.  ``free`` is None when a body of
+    another kind is in the world (then every step queries)."""
+
+    def __init__(self, client_id: int, vehicle: int, reach: float | None):
+        self.n_bodies = pb.getNumBodies(physicsClientId=client_id)
+        self.free = None
+        if reach is None:
+            return
+        clear = reach + QUERY_MARGIN_M
+        floor, lo, hi = -math.inf, [math.inf] * 3, [-math.inf] * 3
+        for i in range(self.n_bodies):
+            body = pb.getBodyUniqueId(i, physicsClientId=client_id)
+            if body == vehicle:
+                continue
+            shapes = pb.getCollisionShapeData(body, -1, physicsClientId=client_id)
+            if not shapes:
+                continue   # nothing to collide with
+            if pb.getNumJoints(body, physicsClientId=client_id) or pb.getDynamicsInfo(
+                    body, -1, physicsClientId=client_id)[0] != 0.0:
+                return     # jointed or dynamic: it may come to the vehicle
+            pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=client_id)
+            if any(s[2] == pb.GEOM_PLANE for s in shapes):
+                if len(shapes) != 1 or tuple(shapes[0][3]) != (0.0, 0.0, 1.0) or tuple(shapes[0][5]) != (0.0, 0.0, 0.0) \
+                        or tuple(shapes[0][6]) != (0.0, 0.0, 0.0, 1.0) or tuple(orn) != (0.0, 0.0, 0.0, 1.0):
+                    return     # only level ground planes are known here
+                floor = max(floor, pos[2] + clear)
+                continue
+            b_lo, b_hi = pb.getAABB(body, -1, physicsClientId=client_id)
+            lo = [min(a, b - clear) for a, b in zip(lo, b_lo)]
+            hi = [max(a, b + clear) for a, b in zip(hi, b_hi)]
+        self.free = (floor, tuple(lo), tuple(hi))
+
+    def clear_of(self, com) -> bool:
+        """True if a vehicle whose CoM is at ``com`` touches nothing."""
+        floor, lo, hi = self.free
+        x, y, z = com
+        return z > floor and not (lo[0] < x < hi[0] and lo[1] < y < hi[1] and lo[2] < z < hi[2])
 
 
 def clearance(client_id: int, body_a: int, body_b: int, max_distance: float) -> float:
@@ -80,6 +163,8 @@ class ContactMonitor:
         self._log: list[dict] = []
         self._first: dict[bool, float | None] = {True: None, False: None}
         self._velocities: deque = deque(maxlen=4)       # the vehicle's linear velocity, the last steps
+        self._reach = vehicle_reach(client_id, vehicle_body_id)
+        self._around = _Surroundings(client_id, vehicle_body_id, self._reach)
 
     @property
     def expected(self) -> frozenset[str]:
@@ -97,22 +182,32 @@ class ContactMonitor:
     def _name(self, body_id: int) -> str:
         return self._scene.name_of(body_id) or f"body{body_id}"
 
-    def update(self, t: float, velocity=None) -> None:
+    def update(self, t: float, velocity=None, com=None) -> None:
         """Read this step's contact points (sim time ``t``, s, at the end of the step just taken);
         ``velocity``: the vehicle's base velocity now, if the caller has read it (the plant's
-        snapshot, which its next step reuses), else it is read here."""
+        snapshot, which its next step reuses), else it is read here; ``com``: its base's CoM now,
+        if known (then a step clear of every body skips the query, see the module docstring)."""
         if velocity is None:
             velocity = pb.getBaseVelocity(self._vehicle, physicsClientId=self._cid)[0]
         self._velocities.append(velocity)
         touching: dict[int, list] = {}
-        for point in pb.getContactPoints(bodyA=self._vehicle, physicsClientId=self._cid):
-            if point[2] == self._vehicle or (point[8] > 0.0 and point[9] <= 0.0):
-                continue
-            touching.setdefault(point[2], []).append(point)
+        if com is None or not self._clear(com):
+            for point in pb.getContactPoints(bodyA=self._vehicle, physicsClientId=self._cid):
+                if point[2] == self._vehicle or (point[8] > 0.0 and point[9] <= 0.0):
+                    continue
+                touching.setdefault(point[2], []).append(point)
         for body_id, points in touching.items():
             self._record(body_id, points, t)
         self._touching = frozenset(touching)
         self._t_prev = t
+
+    def _clear(self, com) -> bool:
+        """True if the vehicle, its base's CoM at ``com``, can touch no body (the bodies are re-read
+        when their number changes)."""
+        around = self._around
+        if pb.getNumBodies(self._cid) != around.n_bodies:
+            around = self._around = _Surroundings(self._cid, self._vehicle, self._reach)
+        return around.free is not None and around.clear_of(com)
 
     def _record(self, body_id: int, points: list, t: float) -> None:
         name = self._name(body_id)

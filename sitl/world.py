@@ -363,7 +363,7 @@ class World:
         if self.work is not None:
             self._work_step(plant)
         if self.contacts is not None:
-            self.contacts.update(plant.t, plant.base_velocity())
+            self.contacts.update(plant.t, plant.base_velocity(), plant.base_com())
             if plant.step_index % self._score_every == 0:
                 self._score()
         if self._clock is not None:

@@ -17,6 +17,7 @@ import select
 import struct
 
 import numpy as np
+import pybullet as pb
 import pytest
 import yaml
 from pymavlink.dialects.v20 import common as mavlink2
@@ -24,9 +25,11 @@ from pymavlink.dialects.v20 import common as mavlink2
 from params import load_links, load_scene, load_sensors
 from params.loader import PARAMS_DIR
 from sitl.frames import attitude_ned, quat_from_rotvec, quat_multiply, rates_frd
+from sitl.contacts import ContactMonitor
 from sitl.link_models import UartWire, XBeeRadio
 from sitl.pty import PtyEndpoint, PtyPoller
 from sitl.plant import Plant
+from sitl.scene import build_scene
 from sitl.sensors import Mocap, encode_pose, encode_truth
 from sitl.sensors.ahrs import _attitude_ned, _rates_frd
 from sitl.sensors.mavlink2 import Mavlink2Packer
@@ -226,6 +229,37 @@ def test_plant_state_follows_every_change_of_the_physics_state(vehicle):
         plant.command([0.0] * 4, [0.3, -0.2])
         assert plant.arm_angles() == pytest.approx((0.3, -0.2), abs=1e-12)
         np.testing.assert_allclose(plant.state().arm_angles, [0.3, -0.2], atol=1e-12)
+
+
+def test_the_contact_query_is_skipped_only_where_it_finds_nothing(vehicle):
+    """The hquad placed on a grid of poses in and around the tunnel (walls, roof, ground; level and
+    rolled 60 deg, arms tilted), one physics step at each: wherever the monitor would skip the
+    query, PyBullet's query finds no point; the grid holds poses of both kinds and touching ones."""
+    with Plant(vehicle, z0=1.0, ground=False) as plant:
+        scene = build_scene(plant.client, load_scene("tunnel"))
+        monitor = ContactMonitor(plant.client, plant.body_id, scene)
+        skipped = touching = queried_empty = 0
+        for x, roll, arms in itertools.product((-0.5, 1.5), (0.0, math.pi / 3), ((0.6, -0.6), (-0.9, 0.3))):
+            for y, z in itertools.product(np.arange(-1.2, 1.21, 0.1), np.arange(0.02, 2.6, 0.06)):
+                plant.set_pose((x, y, z), (math.cos(roll / 2), math.sin(roll / 2), 0.0, 0.0))
+                plant.command([0.0] * 4, arms)
+                plant.step()
+                points = pb.getContactPoints(bodyA=plant.body_id, physicsClientId=plant.client)
+                if monitor._clear(plant.base_com()):
+                    assert points == (), (x, y, z, roll, arms, points)
+                    skipped += 1
+                elif points:
+                    touching += 1
+                else:
+                    queried_empty += 1
+        assert skipped > 500 and touching > 100 and queried_empty > 100
+
+
+def test_a_dynamic_body_keeps_the_contact_query_in_every_step(vehicle):
+    """The shelf's payload box may come to the vehicle: no step skips the query there."""
+    with Plant(vehicle, z0=5.0, ground=False) as plant:
+        monitor = ContactMonitor(plant.client, plant.body_id, build_scene(plant.client, load_scene("shelf")))
+        assert not monitor._clear(plant.base_com())
 
 
 class _Recorder:
