@@ -29,6 +29,8 @@ class Wind:
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.gust = [0.0, 0.0, 0.0]
         self._normals: list[float] = []
+        self._mean = tuple(self.mean.tolist())
+        self._decay: tuple[float, float, float] | None = None   # (dt, a, b) of the last dt
 
     def step(self, dt: float) -> tuple[float, float, float]:
         """Advance by dt (exact OU discretisation) and return the wind velocity."""
@@ -36,11 +38,13 @@ class Wind:
         if self.gust_std > 0.0:
             if len(self._normals) < 3:   # draw in blocks: the hot path stays free of numpy calls
                 self._normals = self.rng.standard_normal(3 * 1024).tolist()[::-1]
-            a = math.exp(-dt / self.gust_tau)
-            b = self.gust_std * math.sqrt(1.0 - a * a)
+            if self._decay is None or self._decay[0] != dt:
+                a = math.exp(-dt / self.gust_tau)
+                self._decay = (dt, a, self.gust_std * math.sqrt(1.0 - a * a))
+            _, a, b = self._decay
             pop = self._normals.pop
             g[0] = a * g[0] + b * pop()
             g[1] = a * g[1] + b * pop()
             g[2] = a * g[2] + b * pop()
-        m = self.mean
+        m = self._mean
         return m[0] + g[0], m[1] + g[1], m[2] + g[2]

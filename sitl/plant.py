@@ -286,18 +286,29 @@ class Plant:
 
     def _world_wrench(self, pos, q, com, v_com, body_force, body_torque):
         """The rotor force and torque about O in {b} -> force in {e} and torque about the CoM
-        in {e}, plus body drag (air-relative) and the extra wrench."""
-        F = _qrot(q, tuple(body_force))
-        T = _qrot(q, tuple(body_torque))
+        in {e}, plus body drag (air-relative) and the extra wrench.
+
+        The rotations are :func:`_qrot`'s and the moment :func:`_cross`'s, the drag
+        :func:`sitl.aero.body_drag`'s, written out here (the same operations in the same order,
+        so the same bits): this runs in every physics step."""
+        x, y, z, w = q
+        bx, by, bz = body_force
+        ux, uy, uz = 2.0 * (y * bz - z * by), 2.0 * (z * bx - x * bz), 2.0 * (x * by - y * bx)
+        fx, fy, fz = bx + w * ux + y * uz - z * uy, by + w * uy + z * ux - x * uz, bz + w * uz + x * uy - y * ux
+        bx, by, bz = body_torque
+        ux, uy, uz = 2.0 * (y * bz - z * by), 2.0 * (z * bx - x * bz), 2.0 * (x * by - y * bx)
         # torque about the CoM: tau_c = tau_o + (o - c) x F
-        oc = _cross((pos[0] - com[0], pos[1] - com[1], pos[2] - com[2]), F)
-        force = [F[0], F[1], F[2]]
-        torque = [T[0] + oc[0], T[1] + oc[1], T[2] + oc[2]]
+        rx, ry, rz = pos[0] - com[0], pos[1] - com[1], pos[2] - com[2]
+        torque = [bx + w * ux + y * uz - z * uy + (ry * fz - rz * fy),
+                  by + w * uy + z * ux - x * uz + (rz * fx - rx * fz),
+                  bz + w * uz + x * uy - y * ux + (rx * fy - ry * fx)]
         c1, c2 = self._drag
         if c1 > 0.0 or c2 > 0.0:
-            ax, ay, az = map(float, self.wind.step(self.dt)) if self.wind is not None else (0.0, 0.0, 0.0)
-            d = body_drag((v_com[0] - ax, v_com[1] - ay, v_com[2] - az), c1, c2)
-            force[0] += d[0]; force[1] += d[1]; force[2] += d[2]
+            ax, ay, az = self.wind.step(self.dt) if self.wind is not None else (0.0, 0.0, 0.0)
+            vx, vy, vz = v_com[0] - ax, v_com[1] - ay, v_com[2] - az
+            k = -(c1 + c2 * math.sqrt(vx * vx + vy * vy + vz * vz))
+            fx += k * vx; fy += k * vy; fz += k * vz
+        force = [fx, fy, fz]
         if self.extra_wrench is not None:
             ef, et = self.extra_wrench(self)
             for k in range(3):
