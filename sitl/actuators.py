@@ -35,9 +35,7 @@ class Rotors:
             if self._decay is None or self._decay[0] != dt:
                 self._decay = (dt, 1.0 - math.exp(-dt / self.time_constant))
             k = self._decay[1]
-            f, c = self.thrust, self.command
-            for i in range(self.count):
-                f[i] += (c[i] - f[i]) * k
+            self.thrust[:] = [f + (c - f) * k for f, c in zip(self.thrust, self.command)]
         return self.thrust
 
 

@@ -315,25 +315,20 @@ class Plant:
                 force[k] += ef[k]; torque[k] += et[k]
         return force, torque, com
 
-    def _apply(self, force, torque, com) -> None:
+    def step(self) -> None:
+        """Advance one physics step (see the module docstring)."""
+        dt = self.dt
+        self.rotors.step(dt)
+        for s in self._joint_servos:     # the arm servos, then the manipulator's
+            s.step(dt)
+        self._drive_joints()
+        force, torque, com = self.rotor_wrench()
         # WORLD_FRAME torques on a multibody base are right in pybullet >= 3.2 (bullet3 #1949 fixed by
         # #3950); tests/test_plant.py proves the frame on this install.
         c, b = self.client, self.body_id
         pb.applyExternalForce(b, -1, force, com, pb.WORLD_FRAME, c)
         pb.applyExternalTorque(b, -1, torque, pb.WORLD_FRAME, c)
-
-    def step(self) -> None:
-        """Advance one physics step (see the module docstring)."""
-        dt = self.dt
-        self.rotors.step(dt)
-        for s in self.servos:
-            s.step(dt)
-        if self.manipulator_servo is not None:
-            self.manipulator_servo.step(dt)
-        self._drive_joints()
-        force, torque, com = self.rotor_wrench()
-        self._apply(force, torque, com)
-        pb.stepSimulation(self.client)
+        pb.stepSimulation(c)
         self._snap = None
         self.step_index += 1
 

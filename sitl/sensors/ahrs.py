@@ -39,6 +39,8 @@ from .timing import NEVER, DelayLine, Sampled, Schedule, to_ns
 #: PX4 custom_mode of MANUAL (main mode 1 in bits 16..23), as a Pixhawk at rest reports it.
 PX4_CUSTOM_MODE_MANUAL = 1 << 16
 _HALF_PI = math.pi / 2
+#: normals drawn from the sensor's generator at a time (the same sequence as one draw per use)
+_NORMALS_BLOCK = 900
 
 
 def _attitude_ned(quat: np.ndarray) -> tuple[float, float, float]:
@@ -83,6 +85,9 @@ class Ahrs(Sampled):
     Each stream keeps its own schedule of instants k * interval; a SET_MESSAGE_INTERVAL restarts it.
     """
 
+    #: sim time of the next instant of any stream (or of the end of a reboot)
+    next_sample_ns: int = NEVER
+
     def __init__(self, cfg: Tree, rng: np.random.Generator, baud: int = 921600):
         self._rng = rng
         self._delay_ns = to_ns(cfg.delay)
@@ -97,6 +102,8 @@ class Ahrs(Sampled):
                                                     _VFR: float(cfg.climb_rate)}, baud)
         self._streams: dict[int, tuple[float | None, Schedule | None]] = {}
         self._pushed_ns = 0
+        self._normals: list[float] = []    # drawn, not used yet: from _normals[_used:]
+        self._used = 0
         self._refresh(0)
 
     def _refresh(self, t_ns: int) -> None:
@@ -107,11 +114,23 @@ class Ahrs(Sampled):
                 self._streams[msgid] = (rate, None if rate is None else Schedule(rate))
         reboot = self.port.rebooting_until_ns
         self._wake_ns = reboot if t_ns < reboot else NEVER
+        self._find_next_sample()
 
-    @property
-    def next_sample_ns(self) -> int:
-        """Sim time of the next instant of any stream (or of the end of a reboot)."""
-        return min([self._wake_ns] + [sch.next_ns for _, sch in self._streams.values() if sch is not None])
+    def _find_next_sample(self) -> None:
+        """:attr:`next_sample_ns` after a change of the schedules."""
+        self.next_sample_ns = min([self._wake_ns] + [sch.next_ns for _, sch in self._streams.values()
+                                                     if sch is not None])
+
+    def _standard_normals(self, n: int) -> list[float]:
+        """The generator's next ``n`` standard normals, in the order single draws would give them
+        (numpy fills a block one normal after another), drawn in blocks: a numpy call per sample
+        costs more than the sample's own arithmetic."""
+        i = self._used
+        if i + n > len(self._normals):
+            self._normals = self._normals[i:] + self._rng.standard_normal(_NORMALS_BLOCK).tolist()
+            i = 0
+        self._used = i + n
+        return self._normals[i:i + n]
 
     @property
     def next_event_ns(self) -> int:
@@ -141,14 +160,16 @@ class Ahrs(Sampled):
         t_ns = to_ns(state.t)
         if t_ns >= self._wake_ns:
             self._refresh(t_ns)
-        hb_s, att_s, vfr_s = (self._streams[m][1] for m in (_HB, _ATT, _VFR))
+        streams = self._streams
+        hb_s, att_s, vfr_s = streams[_HB][1], streams[_ATT][1], streams[_VFR][1]
         att = att_s is not None and att_s.due(t_ns)
         hb = hb_s is not None and hb_s.due(t_ns)
         climb_due = vfr_s is not None and vfr_s.due(t_ns)
         if not (att or hb or climb_due):
             return False
+        self._find_next_sample()
         if att:
-            n = self._rng.standard_normal(9).tolist()
+            n = self._standard_normals(9)
             walk = self._bias_walk
             if self._last_ns is not None:
                 k = self._bias_walk_std * math.sqrt((t_ns - self._last_ns) * 1e-9)
@@ -171,7 +192,7 @@ class Ahrs(Sampled):
                                                PX4_CUSTOM_MODE_MANUAL, mavlink2.MAV_STATE_STANDBY))
         if climb_due:
             v, z = np.asarray(state.velocity, dtype=float).tolist(), float(state.position[2])
-            climb = v[2] + self._climb_noise * float(self._rng.standard_normal())
+            climb = v[2] + self._climb_noise * self._standard_normals(1)[0]
             heading = round(math.degrees(yaw)) % 360    # yaw is NED here: heading in degrees
             packets.append(self._mav.vfr_hud(0.0, math.hypot(v[0], v[1]), heading, 0, z, climb))
         if att:
