@@ -18,6 +18,7 @@ import time
 #: (the ground writes only the radio, whose models move at ticks only); "now" (the rig
 #: program, whose arm commands act in the same step, and any other participant)
 COLLECT_AT = {"firmware": "step", "ground": "tick"}
+_AT_STEP = frozenset(name for name, when in COLLECT_AT.items() if when == "step")
 
 
 class Handoff:
@@ -44,7 +45,9 @@ class Handoff:
 
     def at_step(self) -> bytes:
         """Before a physics step's actuator delivery: collect those whose bytes are due by then."""
-        return self.collect([n for n in self.in_flight if COLLECT_AT.get(n) == "step"])
+        if not self.in_flight.keys() & _AT_STEP:    # (most steps: a set test, no list)
+            return b""
+        return self.collect([n for n in self.in_flight if n in _AT_STEP])
 
     def collect(self, names: list[str] | None = None) -> bytes:
         """Collect the DONEs of ``names`` (default: all in flight) and feed what they wrote into

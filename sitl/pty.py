@@ -107,10 +107,21 @@ class PtyEndpoint:
 
     def write(self, data: bytes) -> int:
         """Give bytes to the program; returns how many the pty took now (older pending first)."""
-        if not data and not self._pending:
-            return 0
-        self._pending += data
         written = 0
+        if not self._pending:   # the usual case: the bytes go straight in, no copy kept
+            if not data:
+                return 0
+            try:
+                written = os.write(self._master, data)
+            except BlockingIOError:
+                pass
+            if written == len(data):
+                return written
+            self._pending += data[written:]
+            if not written:
+                return 0
+        else:
+            self._pending += data
         while self._pending:
             try:
                 k = os.write(self._master, self._pending)

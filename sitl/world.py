@@ -343,9 +343,10 @@ class World:
             wire = self.actuators.from_program
             data += wire.deliver(t_ns) if t_ns >= wire.next_due_ns else b""
         board = self.board
-        changed = board.feed(data, plant.t) if data else False
-        if plant.t >= board.timeout_at:      # the controller's serial timeout: no command from the firmware
-            changed = board.expire(plant.t) or changed
+        t = plant.t
+        changed = board.feed(data, t) if data else False
+        if t >= board.timeout_at:      # the controller's serial timeout: no command from the firmware
+            changed = board.expire(t) or changed
         if changed:
             if self.rig is not None:
                 self.rig.command_rotors(board.thrusts)   # the rotor faults act here
