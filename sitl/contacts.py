@@ -43,6 +43,7 @@ EVENT_LOG_MAX = 200   # events kept in the summary's log; the counts include all
 #: moves a few mm in a step (from the previous step's positions, where the points are found)
 QUERY_MARGIN_M = 0.2
 _REVOLUTE_OR_FIXED = (pb.JOINT_REVOLUTE, pb.JOINT_FIXED)
+_NOTHING: frozenset = frozenset()
 
 
 def _corner_reach(client_id: int, body: int, link: int, centre) -> float:
@@ -157,7 +158,7 @@ class ContactMonitor:
         for j in range(pb.getNumJoints(vehicle_body_id, physicsClientId=client_id)):
             self._links[j] = pb.getJointInfo(vehicle_body_id, j, physicsClientId=client_id)[12].decode()
         self.expected = expected
-        self._touching: frozenset[int] = frozenset()
+        self._touching: frozenset[int] = _NOTHING
         self._t_prev: float | None = None
         self._bodies: dict[str, _BodyContacts] = {}
         self._log: list[dict] = []
@@ -190,12 +191,15 @@ class ContactMonitor:
         if velocity is None:
             velocity = pb.getBaseVelocity(self._vehicle, physicsClientId=self._cid)[0]
         self._velocities.append(velocity)
+        if com is not None and self._clear(com):   # no point to read: nothing touches
+            self._touching = _NOTHING
+            self._t_prev = t
+            return
         touching: dict[int, list] = {}
-        if com is None or not self._clear(com):
-            for point in pb.getContactPoints(bodyA=self._vehicle, physicsClientId=self._cid):
-                if point[2] == self._vehicle or (point[8] > 0.0 and point[9] <= 0.0):
-                    continue
-                touching.setdefault(point[2], []).append(point)
+        for point in pb.getContactPoints(bodyA=self._vehicle, physicsClientId=self._cid):
+            if point[2] == self._vehicle or (point[8] > 0.0 and point[9] <= 0.0):
+                continue
+            touching.setdefault(point[2], []).append(point)
         for body_id, points in touching.items():
             self._record(body_id, points, t)
         self._touching = frozenset(touching)
