@@ -342,8 +342,7 @@ class World:
             data = self._handoff.at_step()
             wire = self.actuators.from_program
             data += wire.deliver(t_ns) if t_ns >= wire.next_due_ns else b""
-        board = self.board
-        t = plant.t
+        board, t = self.board, plant.t
         changed = board.feed(data, t) if data else False
         if t >= board.timeout_at:      # the controller's serial timeout: no command from the firmware
             changed = board.expire(t) or changed
