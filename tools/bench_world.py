@@ -13,7 +13,7 @@ publishing.  Timed in blocks of one sim second after a warm-up block:
 A second, profiled run splits a step into its parts (cProfile cumulative times, scaled
 to the unprofiled step; the profiler's per-call overhead inflates the parts made of
 many small Python calls, so read the split as shares, not as exact costs).  The issue
-aims for >= 50x real time at 1200 Hz; the printout says what it is.
+aims for >= 40x real time at 1200 Hz (issue 16); the printout says what it is.
 
 ``python -m tools.bench_world`` prints the figures.
 """
