@@ -17,8 +17,10 @@ from __future__ import annotations
 import struct
 
 from pymavlink.dialects.v20 import common
-from pymavlink.generator.mavcrc import mcrf4xx, x25crc
+from pymavlink.generator import mavcrc
 
+#: pymavlink's C CRC-16/MCRF4XX (fastcrc) where it has one, else None (then its pure-Python x25crc)
+_MCRF4XX = getattr(mavcrc, "mcrf4xx", None)
 _HEADER = struct.Struct("<BBBBBBBHB")
 _MAGIC = 0xFD
 
@@ -60,8 +62,8 @@ class Mavlink2Packer:
         frame = _HEADER.pack(_MAGIC, n, 0, 0, self.seq, self.sysid, self.compid,
                              msgid & 0xFFFF, msgid >> 16) + payload[:n]
         self.seq = (self.seq + 1) & 0xFF
-        crc = (mcrf4xx(frame[1:] + message.extra, 0xFFFF) if mcrf4xx is not None   # pymavlink's C CRC (fastcrc)
-               else x25crc(frame[1:] + message.extra).crc)
+        data = frame[1:] + message.extra
+        crc = _MCRF4XX(data, 0xFFFF) if _MCRF4XX is not None else mavcrc.x25crc(data).crc
         return frame + struct.pack("<H", crc)
 
     def heartbeat(self, type_: int, autopilot: int, base_mode: int, custom_mode: int,
