@@ -15,6 +15,7 @@ import math
 import os
 import select
 import struct
+import time
 
 import numpy as np
 import pybullet as pb
@@ -198,6 +199,26 @@ def test_next_due_is_the_first_byte_arrival_on_a_wire():
 
 
 # --------------------------------------------------------------------------- ptys
+def test_a_pty_that_lags_keeps_the_rest_and_gives_every_byte_in_order():
+    """Writes into a pty its program does not read: the pty takes what fits (the counts say how
+    much), keeps the rest pending, and once read hands over every byte in order."""
+    with PtyEndpoint() as ep:
+        fd = os.open(ep.path, os.O_RDONLY | os.O_NOCTTY | os.O_NONBLOCK)
+        try:
+            sent = bytes(np.random.default_rng(4).integers(0, 256, 200_000, dtype=np.uint8))
+            taken = sum(ep.write(sent[k:k + 1000]) for k in range(0, len(sent), 1000))
+            assert 0 < taken < len(sent) and taken + ep.pending == len(sent)   # the pty filled up
+            got = bytearray()
+            deadline = time.monotonic() + 10.0
+            while len(got) < len(sent) and time.monotonic() < deadline:
+                taken += ep.write(b"")       # the pending bytes, as the pty frees room
+                while select.select([fd], [], [], 0.01)[0]:
+                    got += os.read(fd, 65536)
+            assert bytes(got) == sent and taken == len(sent) and ep.pending == 0
+        finally:
+            os.close(fd)
+
+
 def test_pty_poller_names_the_ptys_a_program_wrote_into():
     with PtyEndpoint() as a, PtyEndpoint() as b:
         poller = PtyPoller([a, b])
