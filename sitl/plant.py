@@ -37,7 +37,7 @@ import pybullet as pb
 from params import GRAVITY, Tree
 
 from .actuators import Rotors, Servo
-from .aero import Wind, body_drag
+from .aero import Wind
 from .model import MassModel, mass_model, rotor_positions
 from .state import VehicleState
 from .urdf import JOINT_ALPHA, JOINT_BETA, JOINT_MANIPULATOR, vehicle_urdf
