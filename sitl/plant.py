@@ -37,7 +37,7 @@ import pybullet as pb
 from params import GRAVITY, Tree
 
 from .actuators import Rotors, Servo
-from .aero import Wind, body_drag
+from .aero import Wind
 from .model import MassModel, mass_model, rotor_positions
 from .state import VehicleState
 from .urdf import JOINT_ALPHA, JOINT_BETA, JOINT_MANIPULATOR, vehicle_urdf
@@ -286,43 +286,49 @@ class Plant:
 
     def _world_wrench(self, pos, q, com, v_com, body_force, body_torque):
         """The rotor force and torque about O in {b} -> force in {e} and torque about the CoM
-        in {e}, plus body drag (air-relative) and the extra wrench."""
-        F = _qrot(q, tuple(body_force))
-        T = _qrot(q, tuple(body_torque))
+        in {e}, plus body drag (air-relative) and the extra wrench.
+
+        The rotations are :func:`_qrot`'s and the moment :func:`_cross`'s, the drag
+        :func:`sitl.aero.body_drag`'s, written out here (the same operations in the same order,
+        so the same bits): this runs in every physics step."""
+        x, y, z, w = q
+        bx, by, bz = body_force
+        ux, uy, uz = 2.0 * (y * bz - z * by), 2.0 * (z * bx - x * bz), 2.0 * (x * by - y * bx)
+        fx, fy, fz = bx + w * ux + y * uz - z * uy, by + w * uy + z * ux - x * uz, bz + w * uz + x * uy - y * ux
+        bx, by, bz = body_torque
+        ux, uy, uz = 2.0 * (y * bz - z * by), 2.0 * (z * bx - x * bz), 2.0 * (x * by - y * bx)
         # torque about the CoM: tau_c = tau_o + (o - c) x F
-        oc = _cross((pos[0] - com[0], pos[1] - com[1], pos[2] - com[2]), F)
-        force = [F[0], F[1], F[2]]
-        torque = [T[0] + oc[0], T[1] + oc[1], T[2] + oc[2]]
+        rx, ry, rz = pos[0] - com[0], pos[1] - com[1], pos[2] - com[2]
+        torque = [bx + w * ux + y * uz - z * uy + (ry * fz - rz * fy),
+                  by + w * uy + z * ux - x * uz + (rz * fx - rx * fz),
+                  bz + w * uz + x * uy - y * ux + (rx * fy - ry * fx)]
         c1, c2 = self._drag
         if c1 > 0.0 or c2 > 0.0:
-            ax, ay, az = map(float, self.wind.step(self.dt)) if self.wind is not None else (0.0, 0.0, 0.0)
-            d = body_drag((v_com[0] - ax, v_com[1] - ay, v_com[2] - az), c1, c2)
-            force[0] += d[0]; force[1] += d[1]; force[2] += d[2]
+            ax, ay, az = self.wind.step(self.dt) if self.wind is not None else (0.0, 0.0, 0.0)
+            vx, vy, vz = v_com[0] - ax, v_com[1] - ay, v_com[2] - az
+            k = -(c1 + c2 * math.sqrt(vx * vx + vy * vy + vz * vz))
+            fx += k * vx; fy += k * vy; fz += k * vz
+        force = [fx, fy, fz]
         if self.extra_wrench is not None:
             ef, et = self.extra_wrench(self)
             for k in range(3):
                 force[k] += ef[k]; torque[k] += et[k]
         return force, torque, com
 
-    def _apply(self, force, torque, com) -> None:
+    def step(self) -> None:
+        """Advance one physics step (see the module docstring)."""
+        dt = self.dt
+        self.rotors.step(dt)
+        for s in self._joint_servos:     # the arm servos, then the manipulator's
+            s.step(dt)
+        self._drive_joints()
+        force, torque, com = self.rotor_wrench()
         # WORLD_FRAME torques on a multibody base are right in pybullet >= 3.2 (bullet3 #1949 fixed by
         # #3950); tests/test_plant.py proves the frame on this install.
         c, b = self.client, self.body_id
         pb.applyExternalForce(b, -1, force, com, pb.WORLD_FRAME, c)
         pb.applyExternalTorque(b, -1, torque, pb.WORLD_FRAME, c)
-
-    def step(self) -> None:
-        """Advance one physics step (see the module docstring)."""
-        dt = self.dt
-        self.rotors.step(dt)
-        for s in self.servos:
-            s.step(dt)
-        if self.manipulator_servo is not None:
-            self.manipulator_servo.step(dt)
-        self._drive_joints()
-        force, torque, com = self.rotor_wrench()
-        self._apply(force, torque, com)
-        pb.stepSimulation(self.client)
+        pb.stepSimulation(c)
         self._snap = None
         self.step_index += 1
 

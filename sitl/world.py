@@ -342,10 +342,10 @@ class World:
             data = self._handoff.at_step()
             wire = self.actuators.from_program
             data += wire.deliver(t_ns) if t_ns >= wire.next_due_ns else b""
-        board = self.board
-        changed = board.feed(data, plant.t) if data else False
-        if plant.t >= board.timeout_at:      # the controller's serial timeout: no command from the firmware
-            changed = board.expire(plant.t) or changed
+        board, t = self.board, plant.t
+        changed = board.feed(data, t) if data else False
+        if t >= board.timeout_at:      # the controller's serial timeout: no command from the firmware
+            changed = board.expire(t) or changed
         if changed:
             if self.rig is not None:
                 self.rig.command_rotors(board.thrusts)   # the rotor faults act here
@@ -363,7 +363,7 @@ class World:
         if self.work is not None:
             self._work_step(plant)
         if self.contacts is not None:
-            self.contacts.update(plant.t, plant.base_velocity())
+            self.contacts.update(plant.t, plant.base_velocity(), plant.base_com())
             if plant.step_index % self._score_every == 0:
                 self._score()
         if self._clock is not None:
