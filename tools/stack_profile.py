@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import tempfile
 import threading
 import time
@@ -102,6 +103,9 @@ def difference(long: dict, short: dict) -> dict:
     """Steady state: the CPU of the longer run less the shorter one's, per sim-s of the difference
     (start-up -- imports, PyBullet's load, the handshakes -- and teardown cancel out)."""
     d_sim = long["sim_s"] - short["sim_s"]
+    if d_sim <= 0.5:
+        raise ValueError(f"the two runs flew {long['sim_s']:.1f} and {short['sim_s']:.1f} sim-s: a scenario's own "
+                         "phases (take-off, landing) set a floor on its length; give --duration more than --minus")
     cpu = {p: {n: (v * long["sim_s"] - short["cpu"].get(p, {}).get(n, 0.0) * short["sim_s"]) / d_sim
                for n, v in threads.items()} for p, threads in long["cpu"].items()}
     return {"sim_s": d_sim, "wall_s": long["wall_s"] - short["wall_s"],
@@ -135,7 +139,11 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     result = profile(args.scenario, args.duration, args.seed, args.out)
     if args.minus is not None:
-        result = difference(result, profile(args.scenario, args.minus, args.seed))
+        try:
+            result = difference(result, profile(args.scenario, args.minus, args.seed))
+        except ValueError as exc:
+            print(f"stack_profile: error: {exc}", file=sys.stderr)
+            return 2
     print(json.dumps(result, indent=2) if args.json else report(result))
     return 0
 
