@@ -100,6 +100,12 @@ POLISH_FROM_SCORE = 1e-3
 #: the polish's partition: a rotor is read off OFF or FULL only where the dual agrees (h_i beyond
 #: 1 by this), else in between -- vt6's first attempt then succeeds at p50 (2 attempts before)
 READOFF_H = 1e-4
+#: ... and, once the iterate is this accurate (score), a second read-off at READOFF_H_LATE: a rotor
+#: whose h_i stays 4e-5 from 1 is off or full, and read in between its polish failed at every iterate
+#: until the interior point stalled at a score of 5e-8, short of IPM_ACCEPT, and a feasible wrench was
+#: degraded (vt6, 1 of 3200 random feasible wrenches, seed 22; 1 of 400 in the bench's, seed 1)
+READOFF_LATE_SCORE = 1e-6
+READOFF_H_LATE = 1e-6
 IPM_ITERATIONS = 30             # stage 2 and 3 iteration bounds
 IPM_TOL = 1e-10
 #: stage 2 ends without IPM_TOL (a breakdown or the bound near a degenerate optimum): its best
@@ -193,17 +199,38 @@ def _pinv_table(As: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _sizes(n):
+    """The lengths of the pieces packed by :class:`MinPowerSolver` after n."""
+    return 9 * n, 36 * n, 18 * n, 18 * n, (1 << n) * 18 * n, 3, 18 * n, 1, 6
+
+
+@numba.njit(cache=True, error_model="numpy")
+def data_size(n) -> int:
+    """The length of the packed problem data (a caller may append its own after it)."""
+    total = 1
+    for size in _sizes(n):
+        total += size
+    return total
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _unpack(data):
-    """The views of the problem data packed by :class:`MinPowerSolver`: (Mr, Gm, As, pinv_all,
-    pinv_tab, cone, A, thrust_max, row)."""
+    """The views of the problem data packed by :class:`MinPowerSolver` (at the start of ``data``):
+    (Mr, Gm, As, pinv_all, pinv_tab, cone, A, thrust_max, row).  Offsets, not a list of views: a
+    list cost 0.6 us of every call."""
     n = int(data[0])
-    o, sizes, views = 1, (9 * n, 36 * n, 18 * n, 18 * n, (1 << n) * 18 * n, 3, 18 * n, 1, 6), []
-    for size in sizes:
-        views.append(data[o:o + size])
-        o += size
-    return (views[0].reshape(n, 9), views[1].reshape(n, 6, 6), views[2].reshape(6, 3 * n),
-            views[3].reshape(3 * n, 6), views[4].reshape(1 << n, 3 * n, 6), views[5], views[6].reshape(6, 3 * n),
-            views[7][0], views[8])
+    s = _sizes(n)
+    o1 = 1 + s[0]
+    o2 = o1 + s[1]
+    o3 = o2 + s[2]
+    o4 = o3 + s[3]
+    o5 = o4 + s[4]
+    o6 = o5 + s[5]
+    o7 = o6 + s[6]
+    o8 = o7 + s[7]
+    return (data[1:o1].reshape(n, 9), data[o1:o2].reshape(n, 6, 6), data[o2:o3].reshape(6, 3 * n),
+            data[o3:o4].reshape(3 * n, 6), data[o4:o5].reshape(1 << n, 3 * n, 6), data[o5:o6],
+            data[o6:o7].reshape(6, 3 * n), data[o7], data[o8:o8 + s[8]])
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -299,16 +326,21 @@ def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps):
             for i in range(n):
                 power += x[4 * i]
             if score <= POLISH_FROM_SCORE and power - bound <= POLISH_FROM_GAP * max(1.0, power):
-                for i in range(n):
-                    r = math.sqrt(x[4 * i + 1] ** 2 + x[4 * i + 2] ** 2 + x[4 * i + 3] ** 2)
-                    off, full = h[i] < 1.0 - READOFF_H and r < 0.5, h[i] > 1.0 + READOFF_H and r > 0.5
-                    part[i] = OFF if off else (FULL if full else BETWEEN)
-                    rho[i] = min(r, 1.0)
-                ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, np.array([MU]),
-                                         POLISH_STEPS, math.inf, U)
-                steps += k
-                if ok:
-                    return 2, steps + it, False, True
+                for readoff in (READOFF_H, READOFF_H_LATE):
+                    if readoff == READOFF_H_LATE and score > READOFF_LATE_SCORE:
+                        break
+                    for i in range(n):
+                        r = math.sqrt(x[4 * i + 1] ** 2 + x[4 * i + 2] ** 2 + x[4 * i + 3] ** 2)
+                        off, full = h[i] < 1.0 - readoff and r < 0.5, h[i] > 1.0 + readoff and r > 0.5
+                        part[i] = OFF if off else (FULL if full else BETWEEN)
+                        rho[i] = min(r, 1.0)
+                    for k in range(6):
+                        y[k] = -yy[k]
+                    ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, np.array([MU]),
+                                             POLISH_STEPS, math.inf, U)
+                    steps += k
+                    if ok:
+                        return 2, steps + it, False, True
             if it == IPM_ITERATIONS or not cone_ipm.newton_step(As, c, n, 0, cones, x, yy, s, z, rx, ry, rz,
                                                                  gap / cones.shape[0]):
                 break

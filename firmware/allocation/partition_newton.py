@@ -49,6 +49,17 @@ RHO_STEP_CAP = 0.5              # largest change of a rho in one Newton step
 #: uncapped, 9 and 72 capped (10 and 102 in NEWTON_STEPS_COLD)
 Y_STEP_CAP = 0.5
 LINE_SEARCH_HALVINGS = 8
+#: partitions remembered per call: a switch back to one of them is a cycle, and from then on one
+#: rotor switches per step (the one furthest beyond its set).  Switching every violating rotor at
+#: once cycled with period 3-5 on vt6's degenerate faces (several rotors in between, others at
+#: h_i = 1 with rho_i = 0) until the step bound: of 400 random feasible wrenches (seed 1) 12 left
+#: both cold starts so and went to stage 2; switching one at a time settles all 12
+CYCLE_WINDOW = 8
+#: a start is given up after this many consecutive steps with neither a decrease of ||F|| nor a
+#: switch: a rotor in between at rho_i = 0 takes its curvature out of the Newton matrix, which is
+#: then near singular, its step no descent direction, and the start sat at one point for the rest
+#: of its 24 steps (vt3: 2 of 400 random feasible wrenches, whose second start then took 7-9)
+STALL_STEPS = 3
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -221,6 +232,35 @@ def newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step, y) -> bo
 
 
 @numba.njit(cache=True, error_model="numpy")
+def switch(part, rho, h, mu, single) -> bool:
+    """Move every rotor whose rho or h left its set to the neighbouring set (only the one furthest
+    beyond, if ``single``); True if any moved."""
+    pick, worst = -1, 0.0
+    for i in range(part.size):
+        if part[i] == BETWEEN:
+            beyond = max(-rho[i], rho[i] - 1.0) - SWITCH_TOL
+        elif part[i] == OFF:
+            beyond = h[i] - 1.0 - SWITCH_TOL
+        else:
+            beyond = 1.0 + mu - SWITCH_TOL - h[i]
+        if beyond > worst:
+            pick, worst = i, beyond
+        if beyond > 0.0 and not single:
+            _move(part, rho, i)
+    if single and pick >= 0:
+        _move(part, rho, pick)
+    return pick >= 0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _move(part, rho, i) -> None:
+    if part[i] == BETWEEN:
+        part[i], rho[i] = (OFF, 0.0) if rho[i] < 0.0 else (FULL, 1.0)
+    else:
+        part[i], rho[i] = BETWEEN, (0.0 if part[i] == OFF else 1.0)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps, residual_max, U):
     """Newton on the partition system for each mu of ``mus`` in turn, from (y, part, rho),
     switching rotors between OFF / BETWEEN / FULL; gives up at once if the start's residual
@@ -234,23 +274,23 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
     mid, piv = np.empty(n, np.int64), np.empty(6 + n, np.int64)
     K = np.empty((6 + n, 6 + n))
     yt, rt = np.empty(6), np.empty(n)
-    steps = 0
+    seen = np.full(CYCLE_WINDOW, -1, np.int64)       # the last partitions' codes (a ring)
+    steps, single, stall, count = 0, False, 0, 0
     for kmu in range(mus.size):
         mu, last = mus[kmu], kmu == mus.size - 1
         m = residual(Mr, cone, b, y, part, rho, mu, F, h, Q, inside, P, side, w, mid)
         if max_abs(F, 6 + m) > residual_max:
             return False, steps
         while True:
-            switched = False
+            switched = switch(part, rho, h, mu, single)
+            code = kmu
             for i in range(n):
-                if part[i] == BETWEEN and rho[i] < -SWITCH_TOL:
-                    part[i], rho[i], switched = OFF, 0.0, True
-                elif part[i] == BETWEEN and rho[i] > 1.0 + SWITCH_TOL:
-                    part[i], rho[i], switched = FULL, 1.0, True
-                elif part[i] == OFF and h[i] > 1.0 + SWITCH_TOL:
-                    part[i], rho[i], switched = BETWEEN, 0.0, True
-                elif part[i] == FULL and h[i] < 1.0 + mu - SWITCH_TOL:
-                    part[i], rho[i], switched = BETWEEN, 1.0, True
+                code = 3 * code + part[i]
+            if switched:
+                for j in range(CYCLE_WINDOW):
+                    single = single or seen[j] == code
+            seen[count % CYCLE_WINDOW] = code
+            count += 1
             if switched:
                 m = residual(Mr, cone, b, y, part, rho, mu, F, h, Q, inside, P, side, w, mid)
             size = max_abs(F, 6 + m)
@@ -265,7 +305,7 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
             if not newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step, y):
                 return False, steps
             # backtracking on ||F||^2 (the last trial is taken regardless)
-            f0, s = dot(F, F, 6 + m), 1.0
+            f0, s, decreased = dot(F, F, 6 + m), 1.0, False
             for _ in range(LINE_SEARCH_HALVINGS):
                 for k in range(6):
                     yt[k] = y[k] + s * step[k]
@@ -274,11 +314,15 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
                     rt[mid[j]] += s * step[6 + j]
                 residual(Mr, cone, b, yt, part, rt, mu, F, h, Q, inside, P, side, w, mid)
                 if dot(F, F, 6 + m) < f0:
+                    decreased = True
                     break
                 s *= 0.5
             copy_into(y, yt)
             copy_into(rho, rt)
             steps += 1
+            stall = 0 if decreased or switched else stall + 1
+            if stall >= STALL_STEPS:
+                return False, steps
     return False, steps                                   # converged but not certified
 
 
