@@ -80,10 +80,12 @@ from .small_linalg import all_finite, copy_into, mat_vec, max_abs
 MU = 1e-10                      # the power's quadratic tie-break (units of thrust_max)
 #: mu continued from a cold start where faces of optimal splits exist (n > 3): there the Newton
 #: matrix is near singular at MU until the partition is right; three rotors have none (the
-#: parallel-thrust system has 4 equations in 3 thrusts).  Two steps down to MU, not one: straight
-#: from 1e-3 to MU the rotors in between at small rho switched back and forth (vt6, 1000 random
-#: feasible wrenches, seed 1: 102 cold failures in NEWTON_STEPS_COLD, 61 through 1e-6)
-MU_COLD_MANY = (1e-3, 1e-6)
+#: parallel-thrust system has 4 equations in 3 thrusts).  Straight from 1e-3 to MU the rotors in
+#: between at small rho switched back and forth, so it went through 1e-6 (vt6, 1000 random feasible
+#: wrenches, seed 1: 102 cold failures in NEWTON_STEPS_COLD, 61 through 1e-6); since stage 1 leaves
+#: such cycles (partition_newton.CYCLE_WINDOW) the step through 1e-6 only costs one (vt6, 400 random
+#: feasible wrenches, five seeds: steps p50 11 -> 10, p99 25-36 -> 22-32, failures 7 -> 6 in all)
+MU_COLD_MANY = (1e-3,)
 NEWTON_STEPS_WARM = 5           # stage-1 step bound from a warm start
 WARM_RESIDUAL_MAX = 0.05        # a warm start this far off (scaled residual) is not tried
 #: ... from each of the two cold starts (over the continuation).  The second, from the force
@@ -280,7 +282,7 @@ def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U):
     if parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U):
         return 1, steps, False, True
     cold_start(pinv_all, b, y, part, rho)
-    mus = np.array([MU]) if Mr.shape[0] == 3 else np.array([MU_COLD_MANY[0], MU_COLD_MANY[1], MU])
+    mus = np.array([MU]) if Mr.shape[0] == 3 else np.array([MU_COLD_MANY[0], MU])
     for start in range(2):
         if start == 1 and not force_start(b, y, part, rho):
             break

@@ -25,7 +25,7 @@ import numpy as np
 
 from params.vt_schema import allocation_matrix, arm_angles, rotor_positions, thrust_constant
 
-from .min_power import MinPowerSolver, _solve
+from .min_power import MinPowerSolver, _solve, data_size
 
 OFF_THRUST = 1e-9          # a rotor below this fraction of thrust_max keeps its previous angles
 
@@ -134,11 +134,16 @@ class VectorThrustAllocator:
         self.geometry = geometry
         self.solver = MinPowerSolver(geometry.A, geometry.thrust_max, geometry.cone)
         n = geometry.n
-        self._cos, self._sin = np.cos(geometry.gamma), np.sin(geometry.gamma)
-        self._constants = np.array([geometry.k_f, OFF_THRUST * geometry.thrust_max])
-        #: the warm start in the solver's packed form (min_power._solve's state; [0] = 1: use it)
-        self._state = np.zeros(7 + 2 * n)
-        self._angles = np.zeros(2 * n)              # the last alpha_i, beta_i: kept for a rotor off
+        o = self.solver._data.size
+        #: everything the compiled call reads or keeps in one array (numba checks every argument's type
+        #: at each call, about 0.25 us an array: 3 arguments, not 8): the solver's problem data, cos and
+        #: sin gamma_i, (K_F, the off thrust), the warm start in the solver's packed form (min_power._solve's
+        #: state; [0] = 1: use it), the last alpha_i, beta_i (kept for a rotor off)
+        self._buf = np.concatenate([self.solver._data, np.cos(geometry.gamma), np.sin(geometry.gamma),
+                                    [geometry.k_f, OFF_THRUST * geometry.thrust_max], np.zeros(7 + 2 * n),
+                                    np.zeros(2 * n)])
+        self._state = self._buf[o + 2 * n + 2:o + 4 * n + 9]
+        self._angles = self._buf[o + 4 * n + 9:]
         self._sizes = (5 + 3 * n + 6, n)
         rotor_commands(geometry, np.zeros((n, 3)))                   # compiled before the loop too
         self.allocate(np.zeros(6))
@@ -155,27 +160,30 @@ class VectorThrustAllocator:
         B = np.asarray(B, dtype=float).reshape(-1)
         m, n = self._sizes
         out = np.empty(m + 4 * n)
-        _allocate(self.solver._data, B, self._state, self._angles, self._cos, self._sin, self._constants, out)
+        _allocate(self._buf, B, out)
         stage, _, saturated, _, power = out[:5].tolist()
         if stage == 0.0:
             raise ValueError(f"a wrench is 6 finite numbers, got {B.tolist()}")
-        return VectorThrustAllocation(out[5:5 + 3 * n].reshape(n, 3), out[m:m + n], out[m + n:m + 2 * n],
-                                      out[m + 2 * n:m + 3 * n], out[m + 3 * n:], out[m - 6:m], power,
-                                      saturated != 0.0, int(stage))
+        thrust, omega, alpha, beta = out[m:].reshape(4, n)
+        return VectorThrustAllocation(out[5:5 + 3 * n].reshape(n, 3), thrust, omega, alpha, beta, out[m - 6:m],
+                                      power, saturated != 0.0, int(stage))
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _allocate(data, B, state, angles, cg, sg, constants, out) -> None:
-    """min_power._solve into out[:m] (m = 5 + 3n + 6) from the warm start ``state``, which it leaves for the
-    next call (used only if certified), then (2.32) into out[m:] (F, omega, alpha, beta) with the angles
-    kept in ``angles`` for a rotor off; out[0] = 0 for a wrench that is not 6 finite numbers."""
-    n = cg.shape[0]
-    m = 5 + 3 * n + 6
-    _solve(data, B, state, out[:m])
+def _allocate(buf, B, out) -> None:
+    """min_power._solve into out[:m] (m = 5 + 3n + 6) from the warm start kept in ``buf`` (laid out by
+    :class:`VectorThrustAllocator`), which it leaves there for the next call (used only if certified),
+    then (2.32) into out[m:] (F, omega, alpha, beta) with the angles kept in ``buf`` for a rotor off;
+    out[0] = 0 for a wrench that is not 6 finite numbers."""
+    n = int(buf[0])
+    m, o = 5 + 3 * n + 6, data_size(n)
+    cg, sg, k_f, off = buf[o:o + n], buf[o + n:o + 2 * n], buf[o + 2 * n], buf[o + 2 * n + 1]
+    state, angles = buf[o + 2 * n + 2:o + 4 * n + 9], buf[o + 4 * n + 9:o + 6 * n + 9]
+    _solve(buf, B, state, out[:m])
     if out[0] == 0.0:
         return
     state[0] = out[3]                      # a certified result is the next call's warm start
     cmd = out[m:].reshape(4, n)
-    _commands(out[5:5 + 3 * n].reshape(n, 3), cg, sg, constants[0], constants[1], angles[:n], angles[n:], cmd)
+    _commands(out[5:5 + 3 * n].reshape(n, 3), cg, sg, k_f, off, angles[:n], angles[n:], cmd)
     for i in range(n):
         angles[i], angles[n + i] = cmd[2, i], cmd[3, i]
