@@ -74,12 +74,12 @@ def terms(Mr, cone, y, h, Q, inside, P, side) -> None:
         gx = f0 + m[0] * t0 + m[3] * t1 + m[6] * t2
         gy = f1 + m[1] * t0 + m[4] * t1 + m[7] * t2
         gz = f2 + m[2] * t0 + m[5] * t1 + m[8] * t2
-        a = math.hypot(gx, gy)
+        a = math.sqrt(gx * gx + gy * gy)                 # not hypot (g is O(1)): vt3 0.46 -> 0.21 us a residual
         h[i] = inside[i] = side[i] = 0.0
         for k in range(6):
             Q[i, k] = P[i, k] = 0.0
         if a <= c * gz:                                  # inside the cone (a = 0, gz >= 0 too)
-            hh = math.hypot(a, gz)
+            hh = math.sqrt(a * a + gz * gz)
             if hh == 0.0:
                 continue
             dx, dy, dz = gx / hh, gy / hh, gz / hh
@@ -117,8 +117,8 @@ def within_limits(U, c) -> float:
     """sum ||U_i|| if every U_i is finite and within both limits, else -1."""
     power = 0.0
     for i in range(U.shape[0]):
-        a = math.hypot(U[i, 0], U[i, 1])
-        nrm = math.hypot(a, U[i, 2])
+        a = math.sqrt(U[i, 0] * U[i, 0] + U[i, 1] * U[i, 1])
+        nrm = math.sqrt(a * a + U[i, 2] * U[i, 2])
         if not (nrm <= 1.0 + LIMIT_TOL and a - c * U[i, 2] <= LIMIT_TOL):       # NaN fails too
             return -1.0
         power += nrm
@@ -197,9 +197,16 @@ def newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step, y) -> bo
         wi, ws = w[i] * inside[i], w[i] * side[i]
         if wi == 0.0 and ws == 0.0:
             continue
-        for r in range(6):
-            for k in range(6):
-                K[r, k] += wi * (Gm[i, r, k] - Q[i, r] * Q[i, k]) + ws * P[i, r] * P[i, k]
+        for r in range(6):                                # the upper triangle (K is symmetric)
+            if ws == 0.0:
+                for k in range(r, 6):
+                    K[r, k] += wi * (Gm[i, r, k] - Q[i, r] * Q[i, k])
+            else:
+                for k in range(r, 6):
+                    K[r, k] += wi * (Gm[i, r, k] - Q[i, r] * Q[i, k]) + ws * P[i, r] * P[i, k]
+    for r in range(6):
+        for k in range(r + 1, 6):
+            K[k, r] = K[r, k]
     for j in range(m):
         for k in range(6):
             K[k, 6 + j] = K[6 + j, k] = Q[mid[j], k]
