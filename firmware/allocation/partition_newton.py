@@ -22,8 +22,9 @@ h_i = 1) or FULL (U_i = d_i, h_i >= 1); for a partition, Newton on
 with w_i = rho_i (BETWEEN), 1 (FULL), 0 (OFF), whose Jacobian is
 [[sum w_i A_i D_i A_i^T, Q], [Q^T, -mu I]], D_i = dd_i/dg_i: inside the cone (I - d d^T)/h,
 on its surface (sin/a) t t^T (t the azimuth direction, a = ||g_ixy||).  A rotor whose rho or h
-leaves its set switches (a primal-dual active-set method).  A result is returned only when
-certified (:func:`certify`).
+leaves its set switches (a primal-dual active-set method): all such rotors at once, until a
+partition comes back (a cycle), then one per step; a start that stalls is given up
+(CYCLE_WINDOW, STALL_STEPS).  A result is returned only when certified (:func:`certify`).
 """
 from __future__ import annotations
 
