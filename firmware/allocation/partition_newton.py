@@ -22,8 +22,9 @@ h_i = 1) or FULL (U_i = d_i, h_i >= 1); for a partition, Newton on
 with w_i = rho_i (BETWEEN), 1 (FULL), 0 (OFF), whose Jacobian is
 [[sum w_i A_i D_i A_i^T, Q], [Q^T, -mu I]], D_i = dd_i/dg_i: inside the cone (I - d d^T)/h,
 on its surface (sin/a) t t^T (t the azimuth direction, a = ||g_ixy||).  A rotor whose rho or h
-leaves its set switches (a primal-dual active-set method).  A result is returned only when
-certified (:func:`certify`).
+leaves its set switches (a primal-dual active-set method): all such rotors at once, until a
+partition comes back (a cycle), then one per step; a start that stalls is given up
+(CYCLE_WINDOW, STALL_STEPS).  A result is returned only when certified (:func:`certify`).
 """
 from __future__ import annotations
 
@@ -49,6 +50,17 @@ RHO_STEP_CAP = 0.5              # largest change of a rho in one Newton step
 #: uncapped, 9 and 72 capped (10 and 102 in NEWTON_STEPS_COLD)
 Y_STEP_CAP = 0.5
 LINE_SEARCH_HALVINGS = 8
+#: partitions remembered per call: a switch back to one of them is a cycle, and from then on one
+#: rotor switches per step (the one furthest beyond its set).  Switching every violating rotor at
+#: once cycled with period 3-5 on vt6's degenerate faces (several rotors in between, others at
+#: h_i = 1 with rho_i = 0) until the step bound: of 400 random feasible wrenches (seed 1) 12 left
+#: both cold starts so and went to stage 2; switching one at a time settles all 12
+CYCLE_WINDOW = 8
+#: a start is given up after this many consecutive steps with neither a decrease of ||F|| nor a
+#: switch: a rotor in between at rho_i = 0 takes its curvature out of the Newton matrix, which is
+#: then near singular, its step no descent direction, and the start sat at one point for the rest
+#: of its 24 steps (vt3: 2 of 400 random feasible wrenches, whose second start then took 7-9)
+STALL_STEPS = 3
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -63,12 +75,12 @@ def terms(Mr, cone, y, h, Q, inside, P, side) -> None:
         gx = f0 + m[0] * t0 + m[3] * t1 + m[6] * t2
         gy = f1 + m[1] * t0 + m[4] * t1 + m[7] * t2
         gz = f2 + m[2] * t0 + m[5] * t1 + m[8] * t2
-        a = math.hypot(gx, gy)
+        a = math.sqrt(gx * gx + gy * gy)                 # not hypot (g is O(1)): vt3 0.46 -> 0.21 us a residual
         h[i] = inside[i] = side[i] = 0.0
         for k in range(6):
             Q[i, k] = P[i, k] = 0.0
         if a <= c * gz:                                  # inside the cone (a = 0, gz >= 0 too)
-            hh = math.hypot(a, gz)
+            hh = math.sqrt(a * a + gz * gz)
             if hh == 0.0:
                 continue
             dx, dy, dz = gx / hh, gy / hh, gz / hh
@@ -106,8 +118,8 @@ def within_limits(U, c) -> float:
     """sum ||U_i|| if every U_i is finite and within both limits, else -1."""
     power = 0.0
     for i in range(U.shape[0]):
-        a = math.hypot(U[i, 0], U[i, 1])
-        nrm = math.hypot(a, U[i, 2])
+        a = math.sqrt(U[i, 0] * U[i, 0] + U[i, 1] * U[i, 1])
+        nrm = math.sqrt(a * a + U[i, 2] * U[i, 2])
         if not (nrm <= 1.0 + LIMIT_TOL and a - c * U[i, 2] <= LIMIT_TOL):       # NaN fails too
             return -1.0
         power += nrm
@@ -186,9 +198,16 @@ def newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step, y) -> bo
         wi, ws = w[i] * inside[i], w[i] * side[i]
         if wi == 0.0 and ws == 0.0:
             continue
-        for r in range(6):
-            for k in range(6):
-                K[r, k] += wi * (Gm[i, r, k] - Q[i, r] * Q[i, k]) + ws * P[i, r] * P[i, k]
+        for r in range(6):                                # the upper triangle (K is symmetric)
+            if ws == 0.0:
+                for k in range(r, 6):
+                    K[r, k] += wi * (Gm[i, r, k] - Q[i, r] * Q[i, k])
+            else:
+                for k in range(r, 6):
+                    K[r, k] += wi * (Gm[i, r, k] - Q[i, r] * Q[i, k]) + ws * P[i, r] * P[i, k]
+    for r in range(6):
+        for k in range(r + 1, 6):
+            K[k, r] = K[r, k]
     for j in range(m):
         for k in range(6):
             K[k, 6 + j] = K[6 + j, k] = Q[mid[j], k]
@@ -221,6 +240,35 @@ def newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step, y) -> bo
 
 
 @numba.njit(cache=True, error_model="numpy")
+def switch(part, rho, h, mu, single) -> bool:
+    """Move every rotor whose rho or h left its set to the neighbouring set (only the one furthest
+    beyond, if ``single``); True if any moved."""
+    pick, worst = -1, 0.0
+    for i in range(part.size):
+        if part[i] == BETWEEN:
+            beyond = max(-rho[i], rho[i] - 1.0) - SWITCH_TOL
+        elif part[i] == OFF:
+            beyond = h[i] - 1.0 - SWITCH_TOL
+        else:
+            beyond = 1.0 + mu - SWITCH_TOL - h[i]
+        if beyond > worst:
+            pick, worst = i, beyond
+        if beyond > 0.0 and not single:
+            _move(part, rho, i)
+    if single and pick >= 0:
+        _move(part, rho, pick)
+    return pick >= 0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _move(part, rho, i) -> None:
+    if part[i] == BETWEEN:
+        part[i], rho[i] = (OFF, 0.0) if rho[i] < 0.0 else (FULL, 1.0)
+    else:
+        part[i], rho[i] = BETWEEN, (0.0 if part[i] == OFF else 1.0)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps, residual_max, U):
     """Newton on the partition system for each mu of ``mus`` in turn, from (y, part, rho),
     switching rotors between OFF / BETWEEN / FULL; gives up at once if the start's residual
@@ -234,23 +282,23 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
     mid, piv = np.empty(n, np.int64), np.empty(6 + n, np.int64)
     K = np.empty((6 + n, 6 + n))
     yt, rt = np.empty(6), np.empty(n)
-    steps = 0
+    seen = np.full(CYCLE_WINDOW, -1, np.int64)       # the last partitions' codes (a ring)
+    steps, single, stall, count = 0, False, 0, 0
     for kmu in range(mus.size):
         mu, last = mus[kmu], kmu == mus.size - 1
         m = residual(Mr, cone, b, y, part, rho, mu, F, h, Q, inside, P, side, w, mid)
         if max_abs(F, 6 + m) > residual_max:
             return False, steps
         while True:
-            switched = False
+            switched = switch(part, rho, h, mu, single)
+            code = kmu
             for i in range(n):
-                if part[i] == BETWEEN and rho[i] < -SWITCH_TOL:
-                    part[i], rho[i], switched = OFF, 0.0, True
-                elif part[i] == BETWEEN and rho[i] > 1.0 + SWITCH_TOL:
-                    part[i], rho[i], switched = FULL, 1.0, True
-                elif part[i] == OFF and h[i] > 1.0 + SWITCH_TOL:
-                    part[i], rho[i], switched = BETWEEN, 0.0, True
-                elif part[i] == FULL and h[i] < 1.0 + mu - SWITCH_TOL:
-                    part[i], rho[i], switched = BETWEEN, 1.0, True
+                code = 3 * code + part[i]
+            if switched:
+                for j in range(CYCLE_WINDOW):
+                    single = single or seen[j] == code
+            seen[count % CYCLE_WINDOW] = code
+            count += 1
             if switched:
                 m = residual(Mr, cone, b, y, part, rho, mu, F, h, Q, inside, P, side, w, mid)
             size = max_abs(F, 6 + m)
@@ -265,7 +313,7 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
             if not newton_step(Gm, F, Q, inside, P, side, w, mid, m, mu, K, piv, step, y):
                 return False, steps
             # backtracking on ||F||^2 (the last trial is taken regardless)
-            f0, s = dot(F, F, 6 + m), 1.0
+            f0, s, decreased = dot(F, F, 6 + m), 1.0, False
             for _ in range(LINE_SEARCH_HALVINGS):
                 for k in range(6):
                     yt[k] = y[k] + s * step[k]
@@ -274,11 +322,15 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
                     rt[mid[j]] += s * step[6 + j]
                 residual(Mr, cone, b, yt, part, rt, mu, F, h, Q, inside, P, side, w, mid)
                 if dot(F, F, 6 + m) < f0:
+                    decreased = True
                     break
                 s *= 0.5
             copy_into(y, yt)
             copy_into(rho, rt)
             steps += 1
+            stall = 0 if decreased or switched else stall + 1
+            if stall >= STALL_STEPS:
+                return False, steps
     return False, steps                                   # converged but not certified
 
 
