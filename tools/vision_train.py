@@ -12,14 +12,15 @@ Training: crops of 320 x 256 at a random scale (0.7-1.4) from the full-resolutio
 (mostly around a labelled object, some anywhere), flips, contrast, brightness, gamma, blur
 and noise; an object cut by the crop to less than 60 % of its box is ignored, and a region
 whose cross is not kept is ignored too (it is plain wood then).  Targets as CenterNet and
-TTFNet set them: a Gaussian peak per object on its class's score map (elliptical, sigma =
-0.54 x the box size / 6, zero loss weight over ignored boxes), the penalty-reduced focal loss
+TTFNet set them: a Gaussian peak per object on its class's score map, on that class's grid (the
+region's cells 8 px, the cross's 4 px: tools/vision_model.STRIDES; elliptical, sigma = 0.54 x the
+box size / 6, zero loss weight over ignored boxes), the penalty-reduced focal loss
 on the scores; the box learnt in the centre's cell and its two nearest neighbours (YOLOv5's
 assignment, offsets in [-0.5, 1.5] of a cell) with a GIoU loss on the decoded box plus L1 on
 the offsets and log sizes.  AdamW, one-cycle learning rate, one CPU thread by default
 (``--threads``; on a shared machine one thread does the most work per CPU second).  ``--minutes M``
 trains for M minutes of wall clock instead of a number of epochs (``--epochs`` is then the most):
-the one-cycle schedule runs on the elapsed fraction of M (:func:`one_cycle_lr`), so that the
+the one-cycle schedule runs on the elapsed fraction of M (ground/vision/lr_schedule.py), so that the
 learning rate has come down when the time is up however fast the shared machine lets it go.
 
 Scoring: the threshold is the lowest at which each class keeps precision and recall >= 0.98 (issue 12's
@@ -48,8 +49,9 @@ import numpy as np
 
 from ground.vision.detector import CHANNELS_PER_CLASS, Detector, preprocess
 from ground.vision.evaluation import best_threshold, load_split, match, summary
+from ground.vision.lr_schedule import one_cycle_lr
 
-from .vision_model import CLASSES, IN_H, IN_W, STRIDE, build_model, export, load_onnx_weights, offset, set_threshold
+from .vision_model import CLASSES, IN_H, IN_W, STRIDES, build_model, export, load_onnx_weights, offset, set_threshold
 
 CROP_W, CROP_H = 320, 256
 REGION, CROSS = 0, 1
@@ -129,31 +131,38 @@ def _photometric(img, rng):
     return np.clip(x, 0, 255) / np.float32(255.0)
 
 
-def targets(labels, ignored, rows: int, cols: int):
-    """(score targets (Gaussian peaks), loss weights (0 over ignored boxes), box targets [cx, cy, w, h] in
-    cells, their (class, row, col) cells): each object's box in its centre's cell and its two nearest."""
-    heat = np.zeros((len(CLASSES), rows, cols), np.float32)
+def targets(labels, ignored):
+    """Per class, on its grid (STRIDES) over a CROP_W x CROP_H crop: (score targets (Gaussian peaks), loss
+    weights (0 over its ignored boxes), box targets [cx, cy, w, h] in cells, their (row, col) cells): each
+    object's box in its centre's cell and its two nearest."""
+    return [_class_targets([b for k, b in labels if k == c], [b for k, b in ignored if k == c], stride)
+            for c, stride in enumerate(STRIDES)]
+
+
+def _class_targets(boxes, ignored, stride: int):
+    rows, cols = CROP_H // stride, CROP_W // stride
+    heat = np.zeros((rows, cols), np.float32)
     weight = np.ones_like(heat)
     box_t, box_idx = [], []
     gy, gx = np.mgrid[0:rows, 0:cols].astype(np.float32)
-    for c, b in ignored:
-        x0, y0, x1, y1 = [v / STRIDE for v in b]
-        weight[c, max(int(y0) - 1, 0):int(np.ceil(y1)) + 1, max(int(x0) - 1, 0):int(np.ceil(x1)) + 1] = 0.0
-    for c, b in labels:
-        x0, y0, x1, y1 = [v / STRIDE for v in b]
+    for b in ignored:
+        x0, y0, x1, y1 = [v / stride for v in b]
+        weight[max(int(y0) - 1, 0):int(np.ceil(y1)) + 1, max(int(x0) - 1, 0):int(np.ceil(x1)) + 1] = 0.0
+    for b in boxes:
+        x0, y0, x1, y1 = [v / stride for v in b]
         cx, cy, bw, bh = (x0 + x1) / 2, (y0 + y1) / 2, max(x1 - x0, 0.25), max(y1 - y0, 0.25)
         i, j = min(int(cy), rows - 1), min(int(cx), cols - 1)
         sx, sy = max(0.5, GAUSS_ALPHA * bw / 6), max(0.5, GAUSS_ALPHA * bh / 6)
-        heat[c] = np.maximum(heat[c], np.exp(-(gx - j) ** 2 / (2 * sx ** 2) - (gy - i) ** 2 / (2 * sy ** 2)))
-        heat[c, i, j] = 1.0
-        weight[c, max(i - 1, 0):i + 2, max(j - 1, 0):j + 2] = 1.0   # an object's own peak is never ignored
+        heat = np.maximum(heat, np.exp(-(gx - j) ** 2 / (2 * sx ** 2) - (gy - i) ** 2 / (2 * sy ** 2)))
+        heat[i, j] = 1.0
+        weight[max(i - 1, 0):i + 2, max(j - 1, 0):j + 2] = 1.0   # an object's own peak is never ignored
         nj = j - 1 if cx - j < 0.5 else j + 1
         ni = i - 1 if cy - i < 0.5 else i + 1
         for ii, jj in ((i, j), (i, nj), (ni, j)):
             if 0 <= ii < rows and 0 <= jj < cols:
                 box_t.append([cx - jj, cy - ii, bw, bh])
-                box_idx.append([c, ii, jj])
-    return heat, weight, np.array(box_t, np.float32).reshape(-1, 4), np.array(box_idx, np.int64).reshape(-1, 3)
+                box_idx.append([ii, jj])
+    return heat, weight, np.array(box_t, np.float32).reshape(-1, 4), np.array(box_idx, np.int64).reshape(-1, 2)
 
 
 def _giou(a, b, torch):
@@ -167,24 +176,25 @@ def _giou(a, b, torch):
     return inter / union - (hull - union) / hull
 
 
-def loss(raw, batch, torch) -> tuple:
-    """(total, score part, box part) of a batch's network output against its targets."""
-    n, _, h, w = raw.shape
-    r = raw.view(n, len(CLASSES), CHANNELS_PER_CLASS, h, w)
-    pred = torch.sigmoid(r[:, :, 0]).clamp(1e-4, 1 - 1e-4)
-    heat = torch.from_numpy(np.stack([b[0] for b in batch]))
-    weight = torch.from_numpy(np.stack([b[1] for b in batch]))
-    pos = (heat == 1.0).float()
-    neg = (1 - pos) * (1 - heat) ** 4
-    focal = -(pos * (1 - pred) ** 2 * torch.log(pred) + neg * pred ** 2 * torch.log(1 - pred)) * weight
-    n_pos = max(float(pos.sum()), 1.0)
-    cells = [(k, torch.from_numpy(bi), torch.from_numpy(bt)) for k, (_, _, bt, bi) in enumerate(batch) if len(bi)]
-    l_box = raw.new_zeros(())
-    if cells:
-        p = torch.cat([r[k, idx[:, 0], 1:, idx[:, 1], idx[:, 2]] for k, idx, _ in cells])
+def loss(raws, batch, torch) -> tuple:
+    """(total, score part, box part) of a batch's network output (one raw map per class) against its targets
+    (per sample, per class: :func:`targets`)."""
+    focal, l_box, n_pos = raws[0].new_zeros(()), raws[0].new_zeros(()), 0.0
+    for c, raw in enumerate(raws):
+        pred = torch.sigmoid(raw[:, 0]).clamp(1e-4, 1 - 1e-4)
+        heat = torch.from_numpy(np.stack([b[c][0] for b in batch]))
+        weight = torch.from_numpy(np.stack([b[c][1] for b in batch]))
+        pos = (heat == 1.0).float()
+        neg = (1 - pos) * (1 - heat) ** 4
+        focal = focal - ((pos * (1 - pred) ** 2 * torch.log(pred) + neg * pred ** 2 * torch.log(1 - pred)) * weight).sum()
+        n_pos += float(pos.sum())
+        cells = [(k, torch.from_numpy(b[c][3]), torch.from_numpy(b[c][2])) for k, b in enumerate(batch) if len(b[c][3])]
+        if not cells:
+            continue
+        p = torch.cat([raw[k, 1:, idx[:, 0], idx[:, 1]].T for k, idx, _ in cells])
         t = torch.cat([bt for _, _, bt in cells])
-        jj = torch.cat([idx[:, 2] for _, idx, _ in cells]).float()
-        ii = torch.cat([idx[:, 1] for _, idx, _ in cells]).float()
+        ii = torch.cat([idx[:, 0] for _, idx, _ in cells]).float()
+        jj = torch.cat([idx[:, 1] for _, idx, _ in cells]).float()
         off = offset(p[:, :2], torch)
         size = torch.exp(p[:, 2:].clamp(-6, 6))
         cx, cy = jj + off[:, 0], ii + off[:, 1]
@@ -192,20 +202,10 @@ def loss(raw, batch, torch) -> tuple:
         tcx, tcy = jj + t[:, 0], ii + t[:, 1]
         tbox = torch.stack([tcx - t[:, 2] / 2, tcy - t[:, 3] / 2, tcx + t[:, 2] / 2, tcy + t[:, 3] / 2], 1)
         l1 = torch.abs(off - t[:, :2]).sum() + torch.abs(p[:, 2:] - torch.log(t[:, 2:])).sum()
-        l_box = LAMBDA_GIOU * (1.0 - _giou(box, tbox, torch)).sum() + LAMBDA_L1 * l1
-    l_score = focal.sum() / n_pos
-    l_box = l_box / n_pos
+        l_box = l_box + LAMBDA_GIOU * (1.0 - _giou(box, tbox, torch)).sum() + LAMBDA_L1 * l1
+    n_pos = max(n_pos, 1.0)
+    l_score, l_box = focal / n_pos, l_box / n_pos
     return l_score + l_box, float(l_score.detach()), float(l_box.detach())
-
-
-def one_cycle_lr(frac: float, peak: float, warmup: float = 0.1, div: float = 25.0, final_div: float = 1e4) -> float:
-    """The learning rate at ``frac`` (0..1) of a one-cycle schedule (torch's OneCycleLR's cosine shape and
-    defaults): from peak / div up to ``peak`` over the first ``warmup``, then down to peak / div / final_div."""
-    frac = min(max(frac, 0.0), 1.0)
-    lo, end = peak / div, peak / div / final_div
-    if frac < warmup:
-        return lo + (peak - lo) * (1.0 - np.cos(np.pi * frac / warmup)) / 2.0
-    return end + (peak - end) * (1.0 + np.cos(np.pi * (frac - warmup) / (1.0 - warmup))) / 2.0
 
 
 def evaluate(detector: Detector, frames, threshold: float | None = None):
@@ -241,12 +241,10 @@ def train(data: Path, out: Path, epochs: int, batch_size: int, seed: int, init: 
     val = load_split(data, "val")
     print(f"train {len(frames)} frames, val {len(val)}", flush=True)
     net, exported_cls = build_model()
-    if init is not None:
-        load_onnx_weights(net, init)
+    frozen = load_onnx_weights(net, init) if init is not None else []
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=5e-4)
     steps = epochs * int(np.ceil(len(frames) / batch_size))
     sched = None if minutes else torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
-    rows, cols = CROP_H // STRIDE, CROP_W // STRIDE
     t0, c0 = time.perf_counter(), time.process_time()
     budget_s = 60.0 * minutes if minutes else None
     history = []
@@ -254,10 +252,8 @@ def train(data: Path, out: Path, epochs: int, batch_size: int, seed: int, init: 
         if budget_s is not None and time.perf_counter() - t0 >= budget_s:
             break
         net.train()
-        if init is not None:   # fine-tuning: the folded batch norms stay the identity
-            for m in net.modules():
-                if isinstance(m, torch.nn.BatchNorm2d):
-                    m.eval()
+        for bn in frozen:   # fine-tuning: the folded batch norms stay the identity
+            bn.eval()
         order, sums = rng.permutation(len(frames)), np.zeros(3)
         seen = 0
         for s in range(0, len(order), batch_size):
@@ -271,7 +267,7 @@ def train(data: Path, out: Path, epochs: int, batch_size: int, seed: int, init: 
             for k in order[s:s + batch_size]:
                 img, labels, ignored = _crop(*frames[k], rng)
                 blobs.append(_photometric(img, rng)[None])
-                batch.append(targets(labels, ignored, rows, cols))
+                batch.append(targets(labels, ignored))
             total, l_score, l_box = loss(net(torch.from_numpy(np.stack(blobs))), batch, torch)
             opt.zero_grad()
             total.backward()
