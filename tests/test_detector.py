@@ -12,14 +12,15 @@ from ground.vision.evaluation import match, summary
 from params.camera_schema import load_camera
 from sitl.vision_data import CLASSES, views
 
-#: issue 12's aim: recall >= 0.98 at precision >= 0.98 for each class.  NOT met by the shipped model: on marks.json's
-#: 300-frame held-out set it reaches precision 0.95 / 0.93, recall 0.94 / 0.94, AP@0.5 0.985 / 0.977 (region / cross;
-#: the model before it 0.91 / 0.90, 0.92 / 0.92, 0.975 / 0.967, and before that 0.85 / 0.83, 0.90 / 0.92, 0.95 / 0.94,
-#: on that same set).  On this test's glossy set it measured 0.951 / 0.952, 0.942 / 0.952, 0.974 / 0.980 (the model
-#: before it 0.941 / 0.931, 0.932 / 0.904, 0.975 / 0.985).  The figures below are regression guards a little under
-#: what it reaches (docs/vision.md: why, and what is left), not the aim.
-HELDOUT_MIN = {"precision": 0.92, "recall": 0.93, "ap50": 0.97}
-MIN_PRECISION, MIN_RECALL, MIN_AP = 0.94, 0.93, 0.97
+#: issue 12's aim: recall >= 0.98 at precision >= 0.98 for each class.  NOT met by the shipped model (the cross on a
+#: 4-px grid of its own): on marks.json's 300-frame held-out set it reaches precision 0.937 / 0.930, recall 0.969 /
+#: 0.960, AP@0.5 0.986 / 0.983 (region / cross; the stride-8 model before it 0.95 / 0.93, 0.94 / 0.94, 0.985 / 0.977,
+#: before that 0.91 / 0.90, 0.92 / 0.92, 0.975 / 0.967, on that same set).  On this test's glossy set it measured
+#: 0.970 / 0.953, 0.942 / 0.971, 0.982 / 0.984 (the model before it 0.951 / 0.952, 0.942 / 0.952, 0.974 / 0.980: it
+#: fails both tests' recall or AP floors below).  The figures below are regression guards at or a little under what it
+#: reaches (docs/vision.md: why, and what is left), not the aim.
+HELDOUT_MIN = {"precision": 0.93, "recall": 0.95, "ap50": 0.98}
+MIN_PRECISION, MIN_RECALL, MIN_AP = 0.95, 0.94, 0.98
 #: the training set's lighting is "train", the threshold's "train" (another seed), marks.json's held-out
 #: set's "heldout" (dim, bright, grazing light): this one is lit "glossy" (flat overhead light, varnish)
 FRAMES, SEED, LIGHTING = 40, 90_001, "glossy"

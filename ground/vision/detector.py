@@ -5,7 +5,9 @@ YOLO does: one forward pass over the whole frame predicts, on a grid of cells ``
 pixels apart, for each class c a score map (the probability that an object's centre is in
 the cell, already reduced to its local maxima), the centre's offset in the cell and the
 box's width and height.  Classes: 0 ``region`` (the marked region around a cross), 1
-``cross``.  The frame is converted to grey and letterboxed to the network's input size
+``cross``.  The shipped model's grid is 4 px; it predicts the region on an 8-px grid of its
+own and writes it into the 4-px grid's even cells (tools/vision_model.py), so one decoder
+reads every class.  The frame is converted to grey and letterboxed to the network's input size
 (:func:`preprocess`, the same function the training uses); boxes come back in the frame's
 pixels (distorted: the detector sees what the lens gives).
 
