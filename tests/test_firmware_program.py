@@ -272,7 +272,8 @@ def test_program_over_ptys_with_a_pymavlink_ground(tmp_path, monkeypatch):
         hb = receive(conn, ["HEARTBEAT"], lambda g: bool(g[-1].base_mode & d.MAV_MODE_FLAG_SAFETY_ARMED))[-1]
         assert hb.system_status == d.MAV_STATE_ACTIVE
         spinning = wait_until(lambda: hw.more_than(30, t_arm + 0.1), 5.0, what="30 actuator frames after arming")
-        assert all(sum(f) == pytest.approx(vehicle.mass * G, rel=0.05) for f in spinning[-30:])   # hover thrust
+        sums = [round(sum(f), 3) for f in spinning[-30:]]     # all 0: the Maestro's 100 ms serial timeout, a stall
+        assert all(x == pytest.approx(vehicle.mass * G, rel=0.05) for x in sums), sums   # hover thrust
 
         # kill: motors off in the frames that follow the ACK
         ack, _, t_kill = command(conn, lock, d.MAV_CMD_DO_FLIGHTTERMINATION, 1.0)
