@@ -31,13 +31,17 @@ sitl: $(STAMP)
 	  $(foreach f,$(FAULT),--fault $(f))
 
 test: $(STAMP)
-	@# the vector-thrust allocation's compiled kernels into numba's cache (once per source change),
-	@# outside the tests' timeouts: a cold compilation takes about a minute of CPU
-	$(PY) -m firmware.allocation --vehicle params/vehicles/vt3.yaml --describe > /dev/null
-	@# two workers, a test file each (its module fixtures and order kept): on 2 cores the suite is
+	@# the vector-thrust allocation's compiled kernels into numba's cache (once per source change of
+	@# firmware/allocation: ~40 s of CPU cold), compiled beside the first test files -- the files that
+	@# call them (tests/test_vt_*) come last in the collection order, minutes later -- so that no test
+	@# waits on it inside its timeout; a failed compilation fails the target.
+	@# Two workers, a test file each (its module fixtures and order kept): on 2 cores the suite is
 	@# mostly waiting (processes starting, lockstep hand-offs), and one worker used about one core;
 	@# then the wall-clock tests alone (tests/conftest.py REALTIME_FILES)
-	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile -m "not realtime"
+	@$(PY) -m firmware.allocation --vehicle params/vehicles/vt3.yaml --describe > /dev/null & compile=$$!; \
+	  $(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile -m "not realtime"; status=$$?; \
+	  wait $$compile || { echo "make test: the vector-thrust allocation's kernels did not compile" >&2; exit 1; }; \
+	  exit $$status
 	$(PY) -m pytest -q -m realtime
 
 # every parser of outside bytes fuzzed: FUZZ_N inputs each (default 10^5), seeded by FUZZ_SEED (docs/fuzzing.md)
