@@ -27,11 +27,11 @@ from firmware.app import LOOP_HZ
 from firmware.hal.maestro import frame_length
 from params.link_schema import load_links
 from params.mavlink_dialect import dialect
+from params.radio_timing import BITS_PER_BYTE, RadioTiming
 from params.sensor_schema import load_sensors
 
 GROUND_HZ = 120
 PHYSICS_HZ = 1200
-BITS_PER_BYTE = 10          # UART: start, 8 data, stop
 MAVLINK2_OVERHEAD = 10 + 2 + 13   # header, CRC, signature
 
 
@@ -49,14 +49,14 @@ def _ground_phase_s(rate_hz: float, latency_s: float) -> float:
 def floor_terms(links: str = "default", sensors: str = "default", channels: int = 6) -> dict[str, float]:
     """The chain's terms (ms) and their sum, ``floor``."""
     lk, sn = load_links(links), load_sensors(sensors)
-    r = lk.radio
+    radio = RadioTiming.from_params(lk.radio)      # the clock sync's model of the same radio
     frame = dialect().MAVLink_arcflight_tilt_setpoint_message.unpacker.size + MAVLINK2_OVERHEAD
-    uart = frame * BITS_PER_BYTE / r.uart_baud
+    uart = frame * radio.char_s
     terms = {"mocap": sn.mocap.latency,
              "ground_phase": _ground_phase_s(sn.mocap.rate, sn.mocap.latency),
              "uplink_uart": uart,
-             "packetization": r.packetization_timeout * BITS_PER_BYTE / r.uart_baud,
-             "air": (frame + r.air_overhead) * 8 / r.air_rate + r.air_latency,
+             "packetization": radio.packetization_timeout * radio.char_s,
+             "air": radio.air_time_s(frame) + radio.air_latency,
              "downlink_uart": uart,
              "firmware_phase": 0.5 / LOOP_HZ,
              "servo_frame": frame_length(channels) * BITS_PER_BYTE / lk.actuators.baud + lk.actuators.latency}
