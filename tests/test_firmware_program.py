@@ -98,8 +98,9 @@ class Hardware(threading.Thread):
                 except (BlockingIOError, OSError):
                     continue
                 if fd == self.act.master:
-                    if self.board.feed(data, time.monotonic()):
-                        self.frames.append((time.monotonic(), list(self.board.thrusts)))
+                    arrived = time.monotonic()     # one instant: the board's timeout counts from the frame's time
+                    if self.board.feed(data, arrived):
+                        self.frames.append((arrived, list(self.board.thrusts)))
                 else:                          # the radio: each side's bytes to the other
                     other = self.b.master if fd == self.a.master else self.a.master
                     self._pending[other] += data
