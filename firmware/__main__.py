@@ -156,8 +156,10 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-class Terminated(Exception):
-    """SIGTERM (systemd, the launcher, kill): stop as on Ctrl-C."""
+class Terminated(BaseException):
+    """SIGTERM (systemd, the launcher, kill): stop as on Ctrl-C.  A BaseException, as KeyboardInterrupt
+    is: the cycle's guards (firmware/app.py) count and survive every ``Exception``, so a SIGTERM landing
+    inside one of them would otherwise be swallowed as a device error and the program fly on."""
 
 
 def _terminated(signum, frame) -> None:

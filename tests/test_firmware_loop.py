@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import params
+from firmware.__main__ import Terminated
 from firmware.app import LOOP_HZ, CycleStats, Devices, Firmware
 from firmware.commander import Mode
 from firmware.control.attitude_arc import INERTIA_KNOWN
@@ -187,6 +188,32 @@ def test_an_exception_inside_the_cycle_is_counted_and_cuts_the_motors_for_that_c
     rig.fw.allocator = real
     rig.cycle()
     assert min(rig.thrusts) > 0 and rig.fw.mode == Mode.ARMED
+
+
+@pytest.mark.parametrize("stop", [Terminated, KeyboardInterrupt])
+@pytest.mark.parametrize("where", ["fc read", "allocation", "actuator write", "radio write"])
+def test_a_stop_signal_landing_inside_a_guarded_step_ends_the_cycle(where, stop):
+    """SIGTERM's handler (firmware/__main__.py) and Ctrl-C raise wherever the main thread is; inside
+    the cycle's guards, which count and survive every error, the stop must still get out."""
+    rig = Rig()
+    rig.run(0.1)
+    rig.arm()
+    rig.run(0.1)
+
+    def signalled(*_):
+        raise stop
+    if where == "fc read":
+        rig.fc.read_available = signalled
+    elif where == "allocation":
+        rig.fw.allocator = type("Signalled", (), {"allocate": signalled})()
+    elif where == "actuator write":
+        rig.act.write = signalled
+    else:
+        rig.fw.dev.radio.write = signalled
+        rig.fw.link.poll = lambda now: b"x"
+    with pytest.raises(stop):
+        rig.cycle()
+    assert rig.fw.stats.errors == 0
 
 
 def test_kill_cuts_the_motors_in_the_same_cycle_and_only_disarm_clears_it():
