@@ -117,6 +117,19 @@ class Hardware(threading.Thread):
     def thrusts_since(self, t: float) -> list[list[float]]:
         return [f for tf, f in list(self.frames) if tf >= t]
 
+    def thrust_story(self, t0: float) -> str:
+        """The frames' thrust sums since ``t0``, runs of equal sums as (from ms, frames, sum): what a failed
+        hover check saw (0: the Maestro's serial timeout after a stall; a slow fall: the uplink failsafe)."""
+        runs: list[list] = []
+        for t, f in list(self.frames):
+            if t >= t0:
+                x = round(sum(f), 3)
+                if runs and runs[-1][2] == x:
+                    runs[-1][1] += 1
+                else:
+                    runs.append([round((t - t0) * 1e3, 1), 1, x])
+        return f"{len(runs)} runs since t0: {runs[:40]}{' ...' if len(runs) > 40 else ''}"
+
     def more_than(self, n: int, t: float) -> list[list[float]] | None:
         """The thrusts decoded since ``t`` once there are more than ``n`` of them (else None)."""
         frames = self.thrusts_since(t)
@@ -145,13 +158,19 @@ class Setpoints(threading.Thread):
         self.conn, self.lock, self.f_pz = conn, lock, round(mass * G / 0.01)
         self.on, self.stop = threading.Event(), threading.Event()
         self.sent = 0
+        self.longest_gap_s = 0.0     # between two setpoints: past FS_UPLINK_TO the firmware's failsafe descends
 
     def run(self):
+        last = None
         while not self.stop.wait(1 / 120):
             if self.on.is_set():
                 with self.lock:
                     self.conn.mav.arcflight_tilt_setpoint_send(0, 0, self.f_pz, [0, 0, 3000], [0, 0, 0],
                                                                [0, 0, 0], 0, 0, self.sent % 256)
+                now = time.monotonic()
+                if last is not None:
+                    self.longest_gap_s = max(self.longest_gap_s, now - last)
+                last = now
                 self.sent += 1
 
 
@@ -273,8 +292,9 @@ def test_program_over_ptys_with_a_pymavlink_ground(tmp_path, monkeypatch):
         hb = receive(conn, ["HEARTBEAT"], lambda g: bool(g[-1].base_mode & d.MAV_MODE_FLAG_SAFETY_ARMED))[-1]
         assert hb.system_status == d.MAV_STATE_ACTIVE
         spinning = wait_until(lambda: hw.more_than(30, t_arm + 0.1), 5.0, what="30 actuator frames after arming")
-        sums = [round(sum(f), 3) for f in spinning[-30:]]     # all 0: the Maestro's 100 ms serial timeout, a stall
-        assert all(x == pytest.approx(vehicle.mass * G, rel=0.05) for x in sums), sums   # hover thrust
+        sums = [round(sum(f), 3) for f in spinning[-30:]]
+        assert all(x == pytest.approx(vehicle.mass * G, rel=0.05) for x in sums), (    # hover thrust
+            f"{hw.thrust_story(t_arm)}; longest gap between setpoints {setpoints.longest_gap_s * 1e3:.0f} ms")
 
         # kill: motors off in the frames that follow the ACK
         ack, _, t_kill = command(conn, lock, d.MAV_CMD_DO_FLIGHTTERMINATION, 1.0)
