@@ -33,6 +33,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from params.loopback import free_tcp_port
 from params.faults import add_fault_options, check_faults, check_radio_loss, write_radio_loss_links
 from params.signing_key import SigningKeyError, create_key, load_key
 
@@ -42,12 +43,6 @@ from .scenarios import SCENARIOS, build, ground_program, is_rig_scenario
 PY = sys.executable
 SIGNING_KEY_ENV = "ARCFLIGHT_SIGNING_KEY"
 EXIT_RUN_FAILED = 4     # the run did not fly its scenario (unscored): summary.json's failure says why
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 #: what a run writes into its folder and the launcher or the scorer reads back: cleared before a run
@@ -234,7 +229,7 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
     if radio_loss is not None:
         links = write_radio_loss_links(links, radio_loss, out / "links.yaml")
     fw_signing, ground_signing = radio_signing_args(out, signing_key)
-    bus_ep = f"tcp/127.0.0.1:{free_port()}"
+    bus_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
     start = exp.setpoint(0.0).pos
     run = Run(out)
     wall0 = time.perf_counter()
@@ -323,7 +318,7 @@ def launch_idle(seed: int = 1, out: Path | None = None, gui: bool = False, realt
     out = out or default_run_dir("idle")
     prepare_run_dir(out)
     fw_signing, ground_signing = radio_signing_args(out, signing_key)
-    bus_ep = f"tcp/127.0.0.1:{free_port()}"
+    bus_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
     run = Run(out)
     dur = 3600.0 if duration is None else duration
     try:

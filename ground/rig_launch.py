@@ -22,9 +22,10 @@ import os
 import time
 from pathlib import Path
 
+from params.loopback import free_tcp_port
 from params.rig_schema import load_region
 
-from .launcher import Run, default_run_dir, free_port, prepare_run_dir, radio_signing_args
+from .launcher import Run, default_run_dir, prepare_run_dir, radio_signing_args
 from .scenarios import build
 
 RIG, REGION = "iiwa14", "iiwa14"
@@ -49,7 +50,7 @@ def launch_rig(scenario: str, seed: int = 1, duration: float | None = None, out:
     for name in RIG_OUTPUTS:
         (out / name).unlink(missing_ok=True)
     fw_signing, ground_signing = radio_signing_args(out, signing_key)
-    bus_ep = f"tcp/127.0.0.1:{free_port()}"
+    bus_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
     gains_args = ["--gains", str(gains)] if gains else []
     faults = [f"--rotor-fault={f.rotor},{f.speed_fraction},{f.t_from}" for f in sc.motor_faults]
     run = Run(out)

@@ -1,57 +1,14 @@
-"""Small helpers the process and network tests share: free loopback ports, waiting, STATUSTEXT joining."""
+"""Small helpers the process and network tests share: free loopback ports (params/loopback.py), waiting,
+STATUSTEXT joining."""
 from __future__ import annotations
 
 import contextlib
 import os
-import random
 import signal
-import socket
 import subprocess
 import time
 
-
-_LOW_PORT = 20000       # the handed-out ports: from here to the kernel's ephemeral range
-_rng = random.Random()   # seeded per process from the OS: two test workers draw apart
-
-
-def _ephemeral_low() -> int:
-    """The first port of the kernel's ephemeral range (what a bind to port 0 or a connect takes)."""
-    try:
-        with open("/proc/sys/net/ipv4/ip_local_port_range") as f:
-            return int(f.read().split()[0])
-    except (OSError, ValueError, IndexError):
-        return 32768
-
-
-def _free_port(kind: int) -> int:
-    """A loopback port of ``kind`` that is free now, drawn below the ephemeral range.
-
-    A port found by binding to 0 and closing is an ephemeral one: the next socket the code under test
-    binds to 0 (an endpoint's own port) may be handed that very port before the test binds it, which
-    happened (tests/test_gcs_endpoint.py: the endpoint and its client both on 54855).  Below the
-    ephemeral range no bind to 0 and no outgoing connection ever takes it."""
-    low, high = _LOW_PORT, _ephemeral_low()
-    for _ in range(200) if high - low >= 1000 else ():
-        port = _rng.randrange(low, high)
-        with socket.socket(socket.AF_INET, kind) as s:
-            try:
-                s.bind(("127.0.0.1", port))
-            except OSError:
-                continue
-        return port
-    with socket.socket(socket.AF_INET, kind) as s:   # no room below the ephemeral range: the kernel's choice
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that is free now and that no ephemeral bind will take (see :func:`_free_port`)."""
-    return _free_port(socket.SOCK_DGRAM)
-
-
-def free_tcp_port() -> int:
-    """A TCP port on 127.0.0.1 that is free now and that no ephemeral bind will take (see :func:`_free_port`)."""
-    return _free_port(socket.SOCK_STREAM)
+from params.loopback import free_tcp_port, free_udp_port  # noqa: F401  (the tests' one source of ports)
 
 
 @contextlib.contextmanager

@@ -15,7 +15,6 @@ Run: python -m tools.bench_position_arc
 from __future__ import annotations
 
 import gc
-import socket
 import statistics
 import subprocess
 import sys
@@ -24,6 +23,7 @@ import time
 import numpy as np
 
 import params
+from params.loopback import free_tcp_port
 from firmware.frames import quat_from_rot, rot_be
 from ground.control import PitchFilter, PositionArc, split_thrust
 from ground.trajectories import Circle
@@ -45,12 +45,6 @@ def _median_us(fn, n: int = N_CALLS) -> float:
         fn(k)
         times.append(time.perf_counter_ns() - t0)
     return statistics.median(times) / 1e3
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
 def _downlink(seconds: float) -> list[bytes]:
@@ -123,7 +117,7 @@ def bench_flight_cycle(seconds: float = 10.0, repeats: int = 3) -> dict:
     """GroundFlight.cycle p50/p99 (us) through a loopback Zenoh hub whose subscriber is another process
     (as the logger is: an in-process callback would compete for the GIL); see the module docstring."""
     from params import bus
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     hub = subprocess.Popen([sys.executable, "-c", _HUB, endpoint], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                            text=True)
     try:

@@ -22,13 +22,13 @@ from __future__ import annotations
 import cProfile
 import os
 import pstats
-import socket
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
 from params import load_links, load_scene, load_sensors, load_vehicle
+from params.loopback import free_tcp_port
 
 PHYSICS_HZ = 1200.0
 BLOCK_STEPS = 1200      # one sim second
@@ -47,19 +47,13 @@ _LOCKSTEP = [("sitl/lockstep.py", "due"), ("sitl/lockstep.py", "participants")]
 _STEP = [("sitl/world.py", "step")]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _world(dev_dir: Path):
     from params import GRAVITY
     from sitl.world import World, WorldConfig
     v = load_vehicle("hquad")
     cfg = WorldConfig(vehicle=v, sensors=load_sensors("default"), links=load_links("default"),
                       scene=load_scene("open"), seed=1, physics_hz=PHYSICS_HZ, lockstep=True,
-                      bus_listen=f"tcp/127.0.0.1:{_free_port()}", dev_dir=dev_dir,
+                      bus_listen=f"tcp/127.0.0.1:{free_tcp_port()}", dev_dir=dev_dir,
                       start_position=(0.0, 0.0, 50.0), wind_mean=(0.5, 0.0, 0.0), wind_gust_std=0.3)
     world = World(cfg)
     world.plant.command([v.mass * GRAVITY / 4.0] * 4, [0.0, 0.0])

@@ -1,20 +1,17 @@
 """Put and put-to-callback times of payloads on a loopback Zenoh hub/client pair (for the benchmarks)."""
 from __future__ import annotations
 
-import socket
 import threading
 import time
 from typing import Iterable
 
 from params import bus
+from params.loopback import free_tcp_port
 
 
 def loopback_latency(topic: str, payloads: Iterable[bytes], wait_s: float = 1.0) -> tuple[list[float], list[float]]:
     """(put durations, put-to-callback latencies) in seconds, one payload at a time, on a fresh pair."""
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
-    endpoint = f"tcp/127.0.0.1:{port}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     hub = bus.open_session(listen=[endpoint])
     client = bus.open_session(connect=[endpoint])
     try:
