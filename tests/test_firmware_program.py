@@ -61,6 +61,7 @@ class Hardware(threading.Thread):
         self.frames: list[tuple[float, list[float]]] = []   # (arrival time, thrusts) per decoded update
         self.stop = threading.Event()
         self.error: BaseException | None = None
+        self.longest_ahrs_gap_s = 0.0
         self._pending = {radio_fw.master: bytearray(), radio_gcs.master: bytearray()}
 
     def run(self):
@@ -79,6 +80,7 @@ class Hardware(threading.Thread):
         ahrs = AhrsStream()
         t0 = time.monotonic()
         k = 0
+        last_sample = None
         while not self.stop.is_set():
             t = time.monotonic() - t0
             if t >= k / 300.0:
@@ -88,6 +90,9 @@ class Hardware(threading.Thread):
                 if k % 300 == 0:
                     data += ahrs.heartbeat()
                 self._write(self.fc.master, data)
+                if last_sample is not None:      # past ARM_AHRS_TO (0.1 s) the firmware idles the motors
+                    self.longest_ahrs_gap_s = max(self.longest_ahrs_gap_s, t - last_sample)
+                last_sample = t
                 k = max(k + 1, int(t * 300.0))
             wait = max(0.0, (k / 300.0) - (time.monotonic() - t0))
             fds = [self.act.master, self.a.master, self.b.master]
@@ -294,7 +299,8 @@ def test_program_over_ptys_with_a_pymavlink_ground(tmp_path, monkeypatch):
         spinning = wait_until(lambda: hw.more_than(30, t_arm + 0.1), 5.0, what="30 actuator frames after arming")
         sums = [round(sum(f), 3) for f in spinning[-30:]]
         assert all(x == pytest.approx(vehicle.mass * G, rel=0.05) for x in sums), (    # hover thrust
-            f"{hw.thrust_story(t_arm)}; longest gap between setpoints {setpoints.longest_gap_s * 1e3:.0f} ms")
+            f"{hw.thrust_story(t_arm)}; longest gaps: setpoints {setpoints.longest_gap_s * 1e3:.0f} ms, "
+            f"AHRS samples {hw.longest_ahrs_gap_s * 1e3:.0f} ms")
 
         # kill: motors off in the frames that follow the ACK
         ack, _, t_kill = command(conn, lock, d.MAV_CMD_DO_FLIGHTTERMINATION, 1.0)
