@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import gc
 import math
+import os
+import sys
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -340,20 +342,24 @@ class Firmware:
         return max(0.0, hover * scale / max(tilt, 0.5))
 
 
+def _warn(firmware: Firmware, text: str) -> None:
+    """A start-up warning on the radio (the operator's STATUSTEXT) and on stderr (the service's journal)."""
+    print(f"firmware: warning: {text}", file=sys.stderr, flush=True)
+    firmware.link.statustext(text[:50], severity=mavlink.MAV_SEVERITY_WARNING)
+
+
 def run(firmware: Firmware, clock, rt_priority: int | None = None, cpu: int | None = None) -> None:
     """The fixed-rate loop on ``clock`` until the clock ends it (SimulationEnded) or Ctrl-C."""
     if rt_priority is not None:
         try:
-            import os
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(rt_priority))
         except (PermissionError, AttributeError, OSError) as exc:
-            firmware.link.statustext(f"no real-time priority: {exc}"[:50], severity=mavlink.MAV_SEVERITY_WARNING)
+            _warn(firmware, f"no real-time priority: {exc}")
     if cpu is not None:
         try:
-            import os
             os.sched_setaffinity(0, {cpu})
         except (AttributeError, OSError) as exc:
-            firmware.link.statustext(f"no CPU pinning: {exc}"[:50], severity=mavlink.MAV_SEVERITY_WARNING)
+            _warn(firmware, f"no CPU pinning: {exc}")
     gc.collect()
     gc.freeze()      # start-up objects never scanned again
     gc.disable()     # collections run between cycles, not inside them

@@ -7,14 +7,17 @@ firmware on SITL's plant through SITL's actuator board.
 """
 from __future__ import annotations
 
+import gc
 import math
+import os
 
 import numpy as np
 import pytest
 
 import params
 from firmware.__main__ import Terminated
-from firmware.app import LOOP_HZ, CycleStats, Devices, Firmware
+from firmware.app import LOOP_HZ, CycleStats, Devices, Firmware, run
+from firmware.hal.clock import Clock, Cycle, SimulationEnded
 from firmware.commander import Mode
 from firmware.control.attitude_arc import INERTIA_KNOWN
 from firmware.hal.maestro import frame_length
@@ -214,6 +217,38 @@ def test_a_stop_signal_landing_inside_a_guarded_step_ends_the_cycle(where, stop)
     with pytest.raises(stop):
         rig.cycle()
     assert rig.fw.stats.errors == 0
+
+
+class _FiveCycles(Clock):
+    """A test clock: five cycles, then the simulation ends."""
+
+    def __init__(self):
+        self.k = 0
+
+    def now(self) -> float:
+        return self.k * DT
+
+    def next_cycle(self, period: float) -> Cycle:
+        if self.k == 5:
+            raise SimulationEnded("five cycles")
+        self.k += 1
+        return Cycle(self.k, self.k * period, 0.0, 0, None)
+
+
+def test_a_refused_real_time_priority_or_cpu_is_said_on_stderr_and_the_radio_and_the_loop_runs(capsys):
+    rig = Rig()
+    before = len(rig.act.commands)
+    try:
+        with pytest.raises(SimulationEnded):
+            run(rig.fw, _FiveCycles(), rt_priority=10_000, cpu=4096)      # beyond SCHED_FIFO's 99; no such CPU
+    finally:
+        gc.unfreeze()                                                     # run() froze this test's heap
+    err = capsys.readouterr().err
+    assert "firmware: warning: no real-time priority:" in err and "firmware: warning: no CPU pinning:" in err
+    rig.received += rig._rx.parse_buffer(rig.radio.take()) or []
+    said = rig.texts()
+    assert any(t.startswith("no real-time priority") for t in said) and any(t.startswith("no CPU pinning") for t in said)
+    assert len(rig.act.commands) - before == 5 and os.sched_getscheduler(0) == os.SCHED_OTHER
 
 
 def test_kill_cuts_the_motors_in_the_same_cycle_and_only_disarm_clears_it():
