@@ -201,7 +201,8 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
            gui: bool = False, realtime: float = 0.0, vehicle: str | None = None, quiet: bool = False,
            devices_hook=None, firmware: bool = True, signing_key: str | os.PathLike | None = None,
            links: str | Path = "default", sensors: str | None = None, gains: str | None = None,
-           faults=(), radio_loss: float | None = None, carry: bool = True) -> dict:
+           faults=(), radio_loss: float | None = None, carry: bool = True,
+           firmware_rt: tuple[int, int] | None = None) -> dict:
     """Fly ``scenario`` in SITL; returns the summary (also written to <out>/summary.json; its
     ``failure`` is not None for a run that did not fly its scenario).  ``links``: the emulated
     links' file (params/links/, e.g. a radio with more loss); ``sensors`` (the world's) and
@@ -217,13 +218,18 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
     says which criterion failed); ``radio_loss``: the radio's packet loss, over the links file's.
     ``carry``: in lockstep with both programs here, the devices' bytes ride in the lockstep frames
     (sitl/carrier.py: no ptys, the same bytes at the same ticks, faster); False keeps the ptys
-    (a test that puts a second transmitter on the radio's pty)."""
+    (a test that puts a second transmitter on the radio's pty).  ``firmware_rt`` = (priority, cpu): the
+    firmware as deployed on the vehicle (tools/deploy's unit: SCHED_FIFO at that priority, pinned to that
+    CPU; needs CAP_SYS_NICE), in a real-time run only: in lockstep the clock is the world's, not the
+    scheduler's."""
     if is_rig_scenario(scenario):                       # seed 3.4: the vehicle on the robot arm
         raise ValueError(f"{scenario} is a rig scenario: arcflight sitl (make sitl SCENARIO={scenario}) flies it "
                          f"(ground/rig_launch.py)")
     vehicle = vehicle or scenario_vehicle(scenario)     # chapter 5's scenarios fly a tool vehicle
     exp = build(scenario, duration, vehicle)
     faults, radio_loss = check_faults(faults, exp.duration), check_radio_loss(radio_loss)   # before anything starts
+    if firmware_rt is not None and not realtime > 0:
+        raise ValueError("firmware_rt (SCHED_FIFO, a pinned CPU) is for real-time runs (realtime > 0)")
     out = out or default_run_dir(scenario)
     prepare_run_dir(out)
     if radio_loss is not None:
@@ -263,6 +269,8 @@ def launch(scenario: str, seed: int = 1, duration: float | None = None, out: Pat
         fw = ["-m", "firmware", "--vehicle", vehicle, "--fc", dev["fc"], "--radio", dev["radio-firmware"],
               "--actuators", dev["actuators"], "--params-file", str(out / "firmware-params.json"), *lock,
               *fw_signing, *gains_args]
+        if firmware_rt is not None:
+            fw += ["--rt-priority", str(firmware_rt[0]), "--cpu", str(firmware_rt[1])]
         if exp.with_manipulator:
             fw.append("--manipulator")
         if firmware:
