@@ -13,9 +13,11 @@ returned).  Tests drive programs through tests/fakes/ports.py's in-memory double
 from __future__ import annotations
 
 import array
+import errno
 import fcntl
 import os
 import select
+import struct
 import sys
 import termios
 import tty
@@ -27,6 +29,7 @@ _BAUD = {9600: termios.B9600, 19200: termios.B19200, 38400: termios.B38400, 5760
 #: BOTHER in c_cflag with the rate in c_ispeed / c_ospeed (asm-generic/termbits.h, as pyserial sets it)
 _TCGETS2, _TCSETS2, _BOTHER, _CBAUD = 0x802C542A, 0x402C542B, 0o010000, 0o010017
 CUSTOM_BAUD = range(300, 4_000_001)
+_INT_ZERO = struct.pack("i", 0)    # FIONREAD's argument: an int the kernel fills in
 
 
 def _set_custom_baud(fd: int, baud: int) -> None:
@@ -37,6 +40,37 @@ def _set_custom_baud(fd: int, baud: int) -> None:
     buf[2] = (buf[2] & ~_CBAUD & 0xFFFFFFFF) | _BOTHER
     buf[9] = buf[10] = baud
     fcntl.ioctl(fd, _TCSETS2, buf)
+
+
+def read_waiting(fd: int) -> bytes:
+    """The bytes a tty's line discipline holds now (maybe none), read without waiting.
+
+    The kernel's tty layer moves a driver's bytes (a UART's interrupt, a pty's writer) into the
+    line discipline in a kworker (flush_to_ldisc).  A read() that finds the discipline empty waits
+    for a queued flush to finish (n_tty_read's tty_buffer_flush_work), even on a non-blocking
+    descriptor, so on a loaded machine, where that kworker waits for a CPU, the reader waits with
+    it: up to 250 ms in one read (SITL at a load of 7 with the firmware at SCHED_FIFO: 2-6 % of
+    its cycles over budget, every long one in a pty read).  So only what FIONREAD says is there is
+    read: such a read returns at once; bytes still in the kworker's hands arrive at a later call,
+    as they would have had the call come a moment earlier.  A tty whose far end closed (EIO) gives
+    nothing."""
+    chunks = []
+    while True:
+        try:
+            waiting = struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, _INT_ZERO))[0]
+            if waiting <= 0:
+                break
+            data = os.read(fd, waiting)
+        except BlockingIOError:
+            break
+        except OSError as exc:
+            if exc.errno == errno.EIO:
+                break
+            raise
+        if not data:
+            break
+        chunks.append(data)
+    return b"".join(chunks)
 
 
 class SerialPortError(OSError):
@@ -70,21 +104,8 @@ class SerialPort:
         self.bytes_dropped = 0
 
     def read_available(self) -> bytes:
-        """Whatever has arrived (maybe nothing)."""
-        chunks = []
-        while True:
-            try:
-                data = os.read(self.fd, 65536)
-            except BlockingIOError:
-                break
-            except OSError as exc:
-                if exc.errno == 5:   # EIO: the far end of a pty closed
-                    break
-                raise
-            if not data:
-                break
-            chunks.append(data)
-        out = b"".join(chunks)
+        """Whatever the line discipline holds now (maybe nothing); never waits (:func:`read_waiting`)."""
+        out = read_waiting(self.fd)
         self.bytes_in += len(out)
         return out
 

@@ -20,12 +20,14 @@ empty non-blocking read costs a raised BlockingIOError each).
 """
 from __future__ import annotations
 
-import errno
 import os
 import select
 import time
 import tty
 from pathlib import Path
+
+from params.serial_port import read_waiting
+
 
 # --------------------------------------------------------------------------- pty endpoints
 class PtyEndpoint:
@@ -71,21 +73,9 @@ class PtyEndpoint:
         return self._master
 
     def read_available(self) -> bytes:
-        """Whatever the program has written so far (may be b''); never blocks."""
-        chunks = []
-        while True:
-            try:
-                data = os.read(self._master, 65536)
-            except BlockingIOError:
-                break
-            except OSError as exc:
-                if exc.errno == errno.EIO:   # no slave open (cannot happen while we hold ours)
-                    break
-                raise
-            if not data:
-                break
-            chunks.append(data)
-        return b"".join(chunks)
+        """Whatever the program has written so far (may be b''); never blocks, never waits for the
+        tty's kworker (params/serial_port.read_waiting)."""
+        return read_waiting(self._master)
 
     def read_exact(self, n: int, timeout: float) -> bytes:
         """Exactly ``n`` bytes the program wrote, waiting up to ``timeout`` s (wall clock).

@@ -61,3 +61,38 @@ def test_a_rate_without_a_termios_constant_is_set_through_termios2(pty_pair):
     assert os.read(master, 2) == b"\x9f\x01"
     with pytest.raises(SerialPortError, match="unsupported baud rate"):
         SerialPort(path, 5_000_000)
+
+
+def test_read_available_takes_every_byte_and_never_reads_an_empty_discipline(pty_pair, monkeypatch):
+    """What arrives in many writes (more than the line discipline's 4 kB buffer) comes out whole and
+    in order; and no read() is issued on an empty discipline, the one read that waits for the tty's
+    kworker even on a non-blocking descriptor (n_tty_read's flush wait: up to 250 ms a cycle on a
+    loaded machine).  The old loop read until EAGAIN: one empty read every call."""
+    master, path = pty_pair
+    port = SerialPort(path)
+    sent = bytes(i % 251 for i in range(20_000))
+    got = bytearray()
+    reads: list[int] = []
+    real_read = os.read
+
+    def counted(fd, n):
+        if fd != port.fd:
+            return real_read(fd, n)
+        reads.append(0)                 # a read issued: 0 until it returns bytes (EAGAIN leaves 0)
+        data = real_read(fd, n)
+        reads[-1] = len(data)
+        return data
+    monkeypatch.setattr(os, "read", counted)
+    for k in range(0, len(sent), 1000):
+        os.write(master, sent[k:k + 1000])
+        time.sleep(0.002)
+        got += port.read_available()
+    deadline = time.monotonic() + 2.0
+    while len(got) < len(sent) and time.monotonic() < deadline:
+        got += port.read_available()
+    assert bytes(got) == sent and port.bytes_in == len(sent)
+    assert reads and min(reads) > 0, reads                      # every read found bytes
+    assert port.read_available() == b"" and min(reads) > 0      # nothing there: no read at all
+    os.close(master)                                            # the far end gone: nothing, no error
+    assert port.read_available() == b""
+    port.close()
