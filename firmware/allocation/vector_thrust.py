@@ -138,13 +138,14 @@ class VectorThrustAllocator:
         #: everything the compiled call reads or keeps in one array (numba checks every argument's type
         #: at each call, about 0.25 us an array: 3 arguments, not 8): the solver's problem data, cos and
         #: sin gamma_i, (K_F, the off thrust), the warm start in the solver's packed form (min_power._solve's
-        #: state; [0] = 1: use it), the last alpha_i, beta_i (kept for a rotor off)
+        #: state; [0] = 1: use it), the last alpha_i, beta_i (kept for a rotor off), and the solver's
+        #: output (min_power._solve's out: _allocate copies what the result shows from it)
         self._buf = np.concatenate([self.solver._data, np.cos(geometry.gamma), np.sin(geometry.gamma),
                                     [geometry.k_f, OFF_THRUST * geometry.thrust_max], np.zeros(7 + 2 * n),
-                                    np.zeros(2 * n)])
+                                    np.zeros(2 * n), np.zeros(5 + 3 * n + 6)])
         self._state = self._buf[o + 2 * n + 2:o + 4 * n + 9]
-        self._angles = self._buf[o + 4 * n + 9:]
-        self._sizes = (5 + 3 * n + 6, n)
+        self._angles = self._buf[o + 4 * n + 9:o + 6 * n + 9]
+        self._n = n
         rotor_commands(geometry, np.zeros((n, 3)))                   # compiled before the loop too
         self.allocate(np.zeros(6))
         self._state[:], self._angles[:] = 0.0, 0.0
@@ -156,34 +157,41 @@ class VectorThrustAllocator:
     def allocate(self, B) -> VectorThrustAllocation:
         """Allocate B = [Fx, Fy, Fz, tau_x, tau_y, tau_z] ({b}, N and N m about O), warm-started from the
         previous call.  Raises ValueError for a wrench that is not 6 finite numbers.  One compiled call
-        (:func:`_allocate`): the 300 Hz loop's Python around it is the result's views."""
+        (:func:`_allocate`) into one new output array: the Python around it is the result's views (each
+        result owns its array, so a kept result never changes)."""
         B = np.asarray(B, dtype=float).reshape(-1)
-        m, n = self._sizes
-        out = np.empty(m + 4 * n)
-        _allocate(self._buf, B, out)
-        stage, _, saturated, _, power = out[:5].tolist()
-        if stage == 0.0:
+        n = self._n
+        out = np.empty(7 * n + 6)
+        stage, saturated, power = _allocate(self._buf, B, out)
+        if stage == 0:
             raise ValueError(f"a wrench is 6 finite numbers, got {B.tolist()}")
-        thrust, omega, alpha, beta = out[m:].reshape(4, n)
-        return VectorThrustAllocation(out[5:5 + 3 * n].reshape(n, 3), thrust, omega, alpha, beta, out[m - 6:m],
-                                      power, saturated != 0.0, int(stage))
+        rows = out[3 * n:7 * n].reshape(4, n)
+        # tuple.__new__ is what the named tuple's own constructor calls (0.15 us less than calling it)
+        return tuple.__new__(VectorThrustAllocation, (out[:3 * n].reshape(n, 3), rows[0], rows[1], rows[2], rows[3],
+                                                      out[7 * n:], power, saturated, stage))
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _allocate(buf, B, out) -> None:
-    """min_power._solve into out[:m] (m = 5 + 3n + 6) from the warm start kept in ``buf`` (laid out by
-    :class:`VectorThrustAllocator`), which it leaves there for the next call (used only if certified),
-    then (2.32) into out[m:] (F, omega, alpha, beta) with the angles kept in ``buf`` for a rotor off;
-    out[0] = 0 for a wrench that is not 6 finite numbers."""
+def _allocate(buf, B, out):
+    """min_power._solve from the warm start kept in ``buf`` (laid out by :class:`VectorThrustAllocator`),
+    which it leaves there for the next call (used only if certified), then (2.32): out = (U (n x 3, N),
+    F, omega, alpha, beta (n each), wrench A U (6)), the angles kept in ``buf`` for a rotor off.  Returns
+    (stage, saturated, power); stage 0 for a wrench that is not 6 finite numbers."""
     n = int(buf[0])
     m, o = 5 + 3 * n + 6, data_size(n)
     cg, sg, k_f, off = buf[o:o + n], buf[o + n:o + 2 * n], buf[o + 2 * n], buf[o + 2 * n + 1]
     state, angles = buf[o + 2 * n + 2:o + 4 * n + 9], buf[o + 4 * n + 9:o + 6 * n + 9]
-    _solve(buf, B, state, out[:m])
-    if out[0] == 0.0:
-        return
-    state[0] = out[3]                      # a certified result is the next call's warm start
-    cmd = out[m:].reshape(4, n)
-    _commands(out[5:5 + 3 * n].reshape(n, 3), cg, sg, k_f, off, angles[:n], angles[n:], cmd)
+    solved = buf[o + 6 * n + 9:o + 6 * n + 9 + m]
+    _solve(buf, B, state, solved)
+    if solved[0] == 0.0:
+        return 0, False, 0.0
+    state[0] = solved[3]                   # a certified result is the next call's warm start
+    for k in range(3 * n):
+        out[k] = solved[5 + k]
+    for k in range(6):
+        out[7 * n + k] = solved[5 + 3 * n + k]
+    cmd = out[3 * n:7 * n].reshape(4, n)
+    _commands(out[:3 * n].reshape(n, 3), cg, sg, k_f, off, angles[:n], angles[n:], cmd)
     for i in range(n):
         angles[i], angles[n + i] = cmd[2, i], cmd[3, i]
+    return int(solved[0]), solved[2] != 0.0, solved[4]
