@@ -74,7 +74,7 @@ import numpy as np
 
 from . import cone_ipm
 from .partition_newton import (BETWEEN, FULL, LIMIT_TOL, OFF, cold_start, force_start, parallel, partition_newton, phi,
-                               terms)
+                               terms, workspace, workspace_size)
 from .small_linalg import all_finite, copy_into, mat_vec, max_abs
 
 MU = 1e-10                      # the power's quadratic tie-break (units of thrust_max)
@@ -154,8 +154,9 @@ class MinPowerSolver:
                   np.einsum("nai,nbi->nab", blocks, blocks),                           # Gm = A_i A_i^T
                   As, np.linalg.pinv(As), _pinv_table(As),
                   np.array([math.tan(cone), math.sin(cone), math.cos(cone)]),
-                  self.A, np.array([self.thrust_max]), self._row)
-        #: the problem data in one array (:func:`_unpack`): one argument per compiled call, not nine
+                  self.A, np.array([self.thrust_max]), self._row, np.zeros(workspace_size(n)), np.zeros(_scratch_size()))
+        #: the problem data in one array (:func:`_unpack`), stage 1's scratch at its end: one argument per
+        #: compiled call, not ten
         self._data = np.concatenate([[float(n)]] + [np.ravel(p) for p in pieces])
         self.warm_up()
 
@@ -203,7 +204,13 @@ def _pinv_table(As: np.ndarray) -> np.ndarray:
 @numba.njit(cache=True, error_model="numpy")
 def _sizes(n):
     """The lengths of the pieces packed by :class:`MinPowerSolver` after n."""
-    return 9 * n, 36 * n, 18 * n, 18 * n, (1 << n) * 18 * n, 3, 18 * n, 1, 6
+    return 9 * n, 36 * n, 18 * n, 18 * n, (1 << n) * 18 * n, 3, 18 * n, 1, 6, workspace_size(n), _scratch_size()
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _scratch_size() -> int:
+    """The scaled wrench b (6) and the continuation's mus (1 + len(MU_COLD_MANY))."""
+    return 6 + 1 + len(MU_COLD_MANY)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -218,7 +225,7 @@ def data_size(n) -> int:
 @numba.njit(cache=True, error_model="numpy")
 def _unpack(data):
     """The views of the problem data packed by :class:`MinPowerSolver` (at the start of ``data``):
-    (Mr, Gm, As, pinv_all, pinv_tab, cone, A, thrust_max, row).  Offsets, not a list of views: a
+    (Mr, Gm, As, pinv_all, pinv_tab, cone, A, thrust_max, row, work, scratch).  Offsets, not a list of views: a
     list cost 0.6 us of every call."""
     n = int(data[0])
     s = _sizes(n)
@@ -230,9 +237,11 @@ def _unpack(data):
     o6 = o5 + s[5]
     o7 = o6 + s[6]
     o8 = o7 + s[7]
+    o9 = o8 + s[8]
+    o10 = o9 + s[9]
     return (data[1:o1].reshape(n, 9), data[o1:o2].reshape(n, 6, 6), data[o2:o3].reshape(6, 3 * n),
             data[o3:o4].reshape(3 * n, 6), data[o4:o5].reshape(1 << n, 3 * n, 6), data[o5:o6],
-            data[o6:o7].reshape(6, 3 * n), data[o7], data[o8:o8 + s[8]])
+            data[o6:o7].reshape(6, 3 * n), data[o7], data[o8:o9], data[o9:o10], data[o10:o10 + s[10]])
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -241,20 +250,21 @@ def _solve(data, B, state, out) -> None:
     warm is 1); out = (stage, steps, saturated, certified, power, U (n x 3, N), wrench), state
     the result's (certified: a stage-1 result, the next warm start); stage 0 if B is not 6
     finite numbers."""
-    Mr, Gm, As, pinv_all, pinv_tab, cone, A, thrust_max, row = _unpack(data)
+    Mr, Gm, As, pinv_all, pinv_tab, cone, A, thrust_max, row, work, scratch = _unpack(data)
     n = Mr.shape[0]
+    ws = workspace(work, n)
     if B.size != 6 or not all_finite(B):
         out[0] = 0.0
         return
-    b = np.empty(6)
+    b = scratch[:6]
     for k in range(6):
         b[k] = row[k] * B[k]
-    y, rho, part = state[1:7], state[7:7 + n], np.empty(n, np.int64)
+    y, rho, part = state[1:7], state[7:7 + n], ws[13]
     for i in range(n):
         part[i] = int(state[7 + n + i])
     U = out[5:5 + 3 * n].reshape(n, 3)
     stage, steps, saturated, certified = _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho,
-                                                 state[0] == 1.0, U)
+                                                 state[0] == 1.0, U, ws, scratch[6:])
     for i in range(n):
         state[7 + n + i] = part[i]
     power = 0.0
@@ -267,34 +277,40 @@ def _solve(data, B, state, out) -> None:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U):
-    """(stage, steps, saturated, warm start valid) with U in scaled units."""
+def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U, ws, mus):
+    """(stage, steps, saturated, warm start valid) with U in scaled units (ws: stage 1's scratch, mus:
+    1 + len(MU_COLD_MANY) of scratch for the continuation)."""
     if max_abs(b, 6) < 1e-14:
         U[:, :] = 0.0
         return 1, 0, False, False
-    steps = 0
-    if warm:
-        ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, np.array([MU]),
-                                 NEWTON_STEPS_WARM, WARM_RESIDUAL_MAX, U)
-        steps += k
-        if ok:
-            return 1, steps, False, True
-    if parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U):
-        return 1, steps, False, True
-    cold_start(pinv_all, b, y, part, rho)
-    mus = np.array([MU]) if Mr.shape[0] == 3 else np.array([MU_COLD_MANY[0], MU])
-    for start in range(2):
-        if start == 1 and not force_start(b, y, part, rho):
+    # the starts in turn -- 0 the warm one, 1 the least-squares thrusts (after the parallel-thrust closed
+    # form), 2 the force direction -- through one call of stage 1: one compiled copy of partition_newton
+    # serves the warm and the cold starts (a call per start compiled one copy a step bound, as a literal
+    # each, and a cold call ran two of them: 7.5 kB more machine code to fetch, where the caches are cold)
+    steps, n = 0, Mr.shape[0]
+    mus[0], count, bound, residual_max = MU, 1, NEWTON_STEPS_WARM, WARM_RESIDUAL_MAX
+    for start in range(0 if warm else 1, 3):
+        if start == 1:
+            if parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U, ws):
+                return 1, steps, False, True
+            cold_start(pinv_all, b, y, part, rho, ws)
+            count, bound, residual_max = 1, NEWTON_STEPS_COLD, math.inf
+            if n > 3:
+                for k in range(len(MU_COLD_MANY)):
+                    mus[k] = MU_COLD_MANY[k]
+                count = 1 + len(MU_COLD_MANY)
+            mus[count - 1] = MU
+        elif not force_start(b, y, part, rho):
             break
-        ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, NEWTON_STEPS_COLD, math.inf, U)
+        ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus[:count], bound, residual_max, U, ws)
         steps += k
         if ok:
             return 1, steps, False, True
-    return _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps)
+    return _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps, ws)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps):
+def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps, ws):
     """Stage 2 (the exact form, stage 1 retried from its iterates as a polish; phi(y) > n
     proves B infeasible), then stage 3 (the exact-penalty form) for what it does not settle."""
     n = Mr.shape[0]
@@ -339,7 +355,7 @@ def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps):
                     for k in range(6):
                         y[k] = -yy[k]
                     ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, np.array([MU]),
-                                             POLISH_STEPS, math.inf, U)
+                                             POLISH_STEPS, math.inf, U, ws)
                     steps += k
                     if ok:
                         return 2, steps + it, False, True

@@ -127,13 +127,12 @@ def within_limits(U, c) -> float:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def certify(As, pinv_tab, c, b, y, U, part, h) -> float:
+def certify(As, pinv_tab, c, b, y, U, part, h, r, move) -> float:
     """U moved onto A U = B by the rotors in between (least-norm), in place; its power if it
     then meets the limits and A U = B to LIMIT_TOL and its gap to phi(y) is within GAP_TOL,
-    else -1."""
+    else -1.  r (6) and move (3n) are scratch."""
     n = U.shape[0]
     Uf = U.reshape(3 * n)
-    r, move = np.empty(6), np.empty(3 * n)
     mat_vec(As, Uf, r)
     for k in range(6):
         r[k] -= b[k]
@@ -269,20 +268,49 @@ def _move(part, rho, i) -> None:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps, residual_max, U):
+def workspace_size(n) -> int:
+    """The length of :func:`workspace`'s array for n rotors."""
+    return 2 * (6 + n) + 4 * n + 6 + n + 2 * 6 * n + (6 + n) ** 2 + 6 + 3 * n + n + n + (6 + n) + CYCLE_WINDOW
+
+
+@numba.njit(cache=True, error_model="numpy")
+def workspace(work, n):
+    """Stage 1's scratch arrays as views of ``work`` (float64, :func:`workspace_size` long, kept by the
+    caller from call to call): (F, step, h, inside, side, w, yt, rt, Q, P, K, r, move, part, mid, piv,
+    seen), the last four int64 (their float slots reinterpreted).  Numba allocates every np.empty on the
+    heap: 16-20 allocations a call were 0.3 us of a warm call hot, and touched as many more cache lines
+    where the caches are cold (a 300 Hz loop's, between its other work)."""
+    o = 0
+    F = work[o:o + 6 + n]
+    o += 6 + n
+    step = work[o:o + 6 + n]
+    o += 6 + n
+    h, inside, side, w = work[o:o + n], work[o + n:o + 2 * n], work[o + 2 * n:o + 3 * n], work[o + 3 * n:o + 4 * n]
+    o += 4 * n
+    yt, rt = work[o:o + 6], work[o + 6:o + 6 + n]
+    o += 6 + n
+    Q, P = work[o:o + 6 * n].reshape(n, 6), work[o + 6 * n:o + 12 * n].reshape(n, 6)
+    o += 12 * n
+    K = work[o:o + (6 + n) ** 2].reshape(6 + n, 6 + n)
+    o += (6 + n) ** 2
+    r, move = work[o:o + 6], work[o + 6:o + 6 + 3 * n]
+    o += 6 + 3 * n
+    ints = work[o:].view(np.int64)
+    part, mid, piv, seen = ints[:n], ints[n:2 * n], ints[2 * n:3 * n + 6], ints[3 * n + 6:3 * n + 6 + CYCLE_WINDOW]
+    return F, step, h, inside, side, w, yt, rt, Q, P, K, r, move, part, mid, piv, seen
+
+
+@numba.njit(cache=True, error_model="numpy")
+def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps, residual_max, U, ws):
     """Newton on the partition system for each mu of ``mus`` in turn, from (y, part, rho),
     switching rotors between OFF / BETWEEN / FULL; gives up at once if the start's residual
     exceeds ``residual_max`` (a warm start from an unrelated wrench).  Returns (certified,
     steps); when certified, U (n, 3) is the result and (y, part, rho) its state (the next warm
-    start).  y, part, rho are changed in place either way."""
+    start).  y, part, rho are changed in place either way; ``ws`` is :func:`workspace`'s scratch."""
     n = Mr.shape[0]
-    F, step = np.empty(6 + n), np.empty(6 + n)
-    h, inside, side, w = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    Q, P = np.empty((n, 6)), np.empty((n, 6))
-    mid, piv = np.empty(n, np.int64), np.empty(6 + n, np.int64)
-    K = np.empty((6 + n, 6 + n))
-    yt, rt = np.empty(6), np.empty(n)
-    seen = np.full(CYCLE_WINDOW, -1, np.int64)       # the last partitions' codes (a ring)
+    F, step, h, inside, side, w, yt, rt, Q, P, K, r, move, _, mid, piv, seen = ws
+    for j in range(CYCLE_WINDOW):
+        seen[j] = -1                                     # the last partitions' codes (a ring)
     steps, single, stall, count = 0, False, 0, 0
     for kmu in range(mus.size):
         mu, last = mus[kmu], kmu == mus.size - 1
@@ -304,7 +332,7 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
             size = max_abs(F, 6 + m)
             if not switched and last and size < CERTIFY_FROM:
                 thrusts(Q, part, rho, U)
-                if certify(As, pinv_tab, cone[0], b, y, U, part, h) >= 0.0:
+                if certify(As, pinv_tab, cone[0], b, y, U, part, h, r, move) >= 0.0:
                     return True, steps
             if not switched and size < (RESIDUAL_TOL if last else 1e-6):
                 break
@@ -335,7 +363,7 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
 
 
 @numba.njit(cache=True, error_model="numpy")
-def parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U) -> bool:
+def parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U, ws) -> bool:
     """Every thrust along F, if the torque allows it: then power = ||F||, the triangle
     inequality's lower bound, so it is optimal, certified by y = (F/||F||, 0) (h_i = 1 for
     all i).  Catches a wrench one rotor makes alone and a hexacopter's hover face at once.
@@ -347,16 +375,15 @@ def parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U) -> bool:
     u0, u1, u2 = b[0] / nf, b[1] / nf, b[2] / nf
     if math.hypot(u0, u1) > cone[0] * u2:
         return False
-    Mu = np.empty((4, n))
+    _, z, h, inside, side, _, rhs, f, Q, P, K, res, move, _, _, piv, _ = ws
+    Mu = K.reshape(K.size)[:4 * n].reshape(4, n)
     for i in range(n):
         m = Mr[i]
         for r in range(3):
             Mu[r, i] = m[3 * r] * u0 + m[3 * r + 1] * u1 + m[3 * r + 2] * u2
         Mu[3, i] = 1.0
-    rhs = np.empty(4)
     rhs[0], rhs[1], rhs[2], rhs[3] = b[3], b[4], b[5], nf
-    f = np.empty(n)
-    if not least_squares(Mu, rhs, f):
+    if not least_squares(Mu, rhs[:4], f, P.reshape(P.size), piv, z[:min(4, n)]):
         return False
     for i in range(n):
         if not -SWITCH_TOL <= f[i] <= 1.0 + SWITCH_TOL:          # NaN fails too
@@ -366,19 +393,19 @@ def parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U) -> bool:
         fi = min(max(f[i], 0.0), 1.0)
         part[i], rho[i] = (BETWEEN if fi > 0.0 else OFF), fi
         U[i, 0], U[i, 1], U[i, 2] = fi * u0, fi * u1, fi * u2
-    h = np.empty(n)
-    terms(Mr, cone, y, h, np.empty((n, 6)), np.empty(n), np.empty((n, 6)), np.empty(n))
-    return certify(As, pinv_tab, cone[0], b, y, U, part, h) >= 0.0
+    terms(Mr, cone, y, h, Q, inside, P, side)
+    return certify(As, pinv_tab, cone[0], b, y, U, part, h, res, move) >= 0.0
 
 
 @numba.njit(cache=True, error_model="numpy")
-def least_squares(M, rhs, f) -> bool:
+def least_squares(M, rhs, f, scratch, piv, z) -> bool:
     """f = the least-squares (rows >= columns) or least-norm (rows < columns) solution of
     M f = rhs by its normal equations; False if they are singular.  Only a candidate: the
-    caller certifies what it makes of it."""
+    caller certifies what it makes of it.  scratch (min(rows, cols)^2 at least), piv and z
+    (min(rows, cols)) are the caller's."""
     rows, cols = M.shape
     size = min(rows, cols)
-    K, piv, z = np.empty((size, size)), np.empty(size, np.int64), np.empty(size)
+    K = scratch[:size * size].reshape(size, size)
     for a in range(size):
         for c in range(size):
             acc = 0.0
@@ -404,11 +431,13 @@ def least_squares(M, rhs, f) -> bool:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def cold_start(pinv_all, b, y, part, rho) -> None:
+def cold_start(pinv_all, b, y, part, rho, ws) -> None:
     """The least-squares thrusts, their directions fitted by A^T y, every rotor in between
-    (full where the least-squares thrust exceeds the limit)."""
+    (full where the least-squares thrust exceeds the limit); in :func:`workspace`'s ``ws``."""
     n = part.size
-    U0, unit = np.empty(3 * n), np.zeros(3 * n)
+    U0, unit = ws[12], ws[8].reshape(6 * n)[:3 * n]          # move (3n), Q
+    for k in range(3 * n):
+        unit[k] = 0.0
     mat_vec(pinv_all, b, U0)
     for i in range(n):
         nrm = math.sqrt(U0[3 * i] ** 2 + U0[3 * i + 1] ** 2 + U0[3 * i + 2] ** 2)
