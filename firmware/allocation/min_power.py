@@ -87,6 +87,11 @@ MU = 1e-10                      # the power's quadratic tie-break (units of thru
 #: feasible wrenches, five seeds: steps p50 11 -> 10, p99 25-36 -> 22-32, failures 7 -> 6 in all)
 MU_COLD_MANY = (1e-3,)
 NEWTON_STEPS_WARM = 5           # stage-1 step bound from a warm start
+#: what a certified result leaves the next call (state[0], out[3]): no warm start, a warm start for
+#: Newton, or that the parallel-thrust closed form made it -- then the next call tries the closed form
+#: first: a hexacopter's hover is on its degenerate face, where the warm Newton step is singular and
+#: failed every call before the closed form settled it (vt6's flight set: 400 of 400 calls)
+NO_WARM, WARM_NEWTON, WARM_PARALLEL = 0, 1, 2
 WARM_RESIDUAL_MAX = 0.05        # a warm start this far off (scaled residual) is not tried
 #: ... from each of the two cold starts (over the continuation).  The second, from the force
 #: direction, settles half of vt3's and 38 of vt6's 61 wrenches (of 1000 random feasible ones,
@@ -173,7 +178,7 @@ class MinPowerSolver:
         n = self.n
         state = np.zeros(7 + 2 * n)                     # warm, y (6), rho (n), partition (n)
         if warm is not None and warm.dual is not None:
-            state[0] = 1.0
+            state[0] = WARM_NEWTON
             state[1:7], state[7:7 + n], state[7 + n:] = warm.dual, warm.rho, warm.partition
         out = np.empty(5 + 3 * n + 6)                   # stage, steps, saturated, certified, power, U, wrench
         _solve(self._data, B, state, out)
@@ -246,10 +251,10 @@ def _unpack(data):
 
 @numba.njit(cache=True, error_model="numpy")
 def _solve(data, B, state, out) -> None:
-    """The three stages for wrench B (N, N m) from state = (warm, y, rho, partition) (used when
-    warm is 1); out = (stage, steps, saturated, certified, power, U (n x 3, N), wrench), state
-    the result's (certified: a stage-1 result, the next warm start); stage 0 if B is not 6
-    finite numbers."""
+    """The three stages for wrench B (N, N m) from state = (warm, y, rho, partition) (warm one of
+    NO_WARM, WARM_NEWTON, WARM_PARALLEL); out = (stage, steps, saturated, certified, power, U (n x 3,
+    N), wrench), state the result's (certified: a stage-1 result, the next warm start, as the next
+    call's warm); stage 0 if B is not 6 finite numbers."""
     Mr, Gm, As, pinv_all, pinv_tab, cone, A, thrust_max, row, work, scratch = _unpack(data)
     n = Mr.shape[0]
     ws = workspace(work, n)
@@ -264,7 +269,7 @@ def _solve(data, B, state, out) -> None:
         part[i] = int(state[7 + n + i])
     U = out[5:5 + 3 * n].reshape(n, 3)
     stage, steps, saturated, certified = _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho,
-                                                 state[0] == 1.0, U, ws, scratch[6:])
+                                                 int(state[0]), U, ws, scratch[6:])
     for i in range(n):
         state[7 + n + i] = part[i]
     power = 0.0
@@ -278,21 +283,24 @@ def _solve(data, B, state, out) -> None:
 
 @numba.njit(cache=True, error_model="numpy")
 def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U, ws, mus):
-    """(stage, steps, saturated, warm start valid) with U in scaled units (ws: stage 1's scratch, mus:
-    1 + len(MU_COLD_MANY) of scratch for the continuation)."""
+    """(stage, steps, saturated, what the next call's warm start is: NO_WARM, WARM_NEWTON or
+    WARM_PARALLEL) with U in scaled units, from the warm start ``warm`` (the same codes); ws is stage
+    1's scratch, mus 1 + len(MU_COLD_MANY) of scratch for the continuation."""
     if max_abs(b, 6) < 1e-14:
         U[:, :] = 0.0
-        return 1, 0, False, False
+        return 1, 0, False, NO_WARM
     # the starts in turn -- 0 the warm one, 1 the least-squares thrusts (after the parallel-thrust closed
     # form), 2 the force direction -- through one call of stage 1: one compiled copy of partition_newton
     # serves the warm and the cold starts (a call per start compiled one copy a step bound, as a literal
     # each, and a cold call ran two of them: 7.5 kB more machine code to fetch, where the caches are cold)
     steps, n = 0, Mr.shape[0]
     mus[0], count, bound, residual_max = MU, 1, NEWTON_STEPS_WARM, WARM_RESIDUAL_MAX
-    for start in range(0 if warm else 1, 3):
+    if warm == WARM_PARALLEL and parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U, ws):
+        return 1, steps, False, WARM_PARALLEL
+    for start in range(0 if warm != NO_WARM else 1, 3):
         if start == 1:
-            if parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U, ws):
-                return 1, steps, False, True
+            if warm != WARM_PARALLEL and parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U, ws):
+                return 1, steps, False, WARM_PARALLEL
             cold_start(pinv_all, b, y, part, rho, ws)
             count, bound, residual_max = 1, NEWTON_STEPS_COLD, math.inf
             if n > 3:
@@ -305,7 +313,7 @@ def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U, ws, 
         ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus[:count], bound, residual_max, U, ws)
         steps += k
         if ok:
-            return 1, steps, False, True
+            return 1, steps, False, WARM_NEWTON
     return _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps, ws)
 
 
@@ -358,7 +366,7 @@ def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps, w
                                              POLISH_STEPS, math.inf, U, ws)
                     steps += k
                     if ok:
-                        return 2, steps + it, False, True
+                        return 2, steps + it, False, WARM_NEWTON
             if it == IPM_ITERATIONS or not cone_ipm.newton_step(As, c, n, 0, cones, x, yy, s, z, rx, ry, rz,
                                                                  gap / cones.shape[0]):
                 break
@@ -382,8 +390,8 @@ def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps, w
         for k in range(6):
             r[k] -= b[k]
         if max_abs(r, 6) <= LIMIT_TOL * 1e3:
-            return 2, steps, False, False
-    return 3, steps + _degrade(As, cone, b, U), True, False
+            return 2, steps, False, NO_WARM
+    return 3, steps + _degrade(As, cone, b, U), True, NO_WARM
 
 
 @numba.njit(cache=True, error_model="numpy")

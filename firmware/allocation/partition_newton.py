@@ -367,6 +367,11 @@ def parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U, ws) -> bool:
     """Every thrust along F, if the torque allows it: then power = ||F||, the triangle
     inequality's lower bound, so it is optimal, certified by y = (F/||F||, 0) (h_i = 1 for
     all i).  Catches a wrench one rotor makes alone and a hexacopter's hover face at once.
+    The split f (A's torque rows along F and sum f = ||F||, 4 equations) is the least-norm one
+    over the rotors still in: those it gives a negative thrust are taken out and it is solved
+    again (at most n rounds), since with more rotors than equations the least-norm split of a
+    wrench one rotor makes alone has negative thrusts (vt6: 100 of the bench's 400 random
+    wrenches are of that kind, and went to Newton, 14 steps at p50 and 32 at most).
     On success U, y, part, rho hold the result and its state."""
     n = Mr.shape[0]
     nf = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
@@ -375,16 +380,31 @@ def parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U, ws) -> bool:
     u0, u1, u2 = b[0] / nf, b[1] / nf, b[2] / nf
     if math.hypot(u0, u1) > cone[0] * u2:
         return False
-    _, z, h, inside, side, _, rhs, f, Q, P, K, res, move, _, _, piv, _ = ws
-    Mu = K.reshape(K.size)[:4 * n].reshape(4, n)
-    for i in range(n):
-        m = Mr[i]
-        for r in range(3):
-            Mu[r, i] = m[3 * r] * u0 + m[3 * r + 1] * u1 + m[3 * r + 2] * u2
-        Mu[3, i] = 1.0
+    _, z, h, inside, side, fc, rhs, f, Q, P, K, res, move, _, active, piv, _ = ws
     rhs[0], rhs[1], rhs[2], rhs[3] = b[3], b[4], b[5], nf
-    if not least_squares(Mu, rhs[:4], f, P.reshape(P.size), piv, z[:min(4, n)]):
-        return False
+    count = n
+    for i in range(n):
+        active[i] = i
+    for _ in range(n):
+        Mu = K.reshape(K.size)[:4 * count].reshape(4, count)
+        for c in range(count):
+            m = Mr[active[c]]
+            for r in range(3):
+                Mu[r, c] = m[3 * r] * u0 + m[3 * r + 1] * u1 + m[3 * r + 2] * u2
+            Mu[3, c] = 1.0
+        if not least_squares(Mu, rhs[:4], fc[:count], P.reshape(P.size), piv, z[:min(4, count)]):
+            return False
+        for i in range(n):
+            f[i] = 0.0
+        kept = 0
+        for c in range(count):
+            f[active[c]] = fc[c]
+            if fc[c] >= -SWITCH_TOL:
+                active[kept] = active[c]
+                kept += 1
+        if kept == count or kept == 0:
+            break
+        count = kept
     for i in range(n):
         if not -SWITCH_TOL <= f[i] <= 1.0 + SWITCH_TOL:          # NaN fails too
             return False
