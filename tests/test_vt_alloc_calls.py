@@ -14,6 +14,7 @@ import pytest
 from numba.core.runtime import _nrt_python, rtsys
 
 import params
+from firmware.allocation.min_power import MinPowerSolver
 from firmware.allocation.vector_thrust import VectorThrustAllocator, VectorThrustGeometry
 from params.vt_schema import hover_wrench
 from tests.reference import vt_wrenches
@@ -73,3 +74,19 @@ def test_a_kept_result_is_not_changed_by_later_calls():
     for a, b in zip(first[:6], kept):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_allclose(first.wrench, wrenches[0], atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["vt3", "vt6"])
+def test_a_warm_start_from_the_same_wrench_is_certified_at_once(name):
+    """The warm start is the previous result's (y, partition, rho): for the same wrench it is already
+    the optimum.  (A restructuring of the starts once ran the force-direction start over it before the
+    warm one: every warm call then failed at its first residual and was solved cold -- right, and twice
+    as slow -- which no accuracy test saw.)"""
+    v = params.load_vehicle(name)
+    geom = VectorThrustGeometry.from_vehicle(v)
+    solver = MinPowerSolver(geom.A, geom.thrust_max, geom.cone)
+    for B in _drifting(v, np.random.default_rng(5), 10):
+        cold = solver.solve(B)
+        again = solver.solve(B, cold)
+        assert again.stage == 1 and again.steps == 0
+        np.testing.assert_allclose(again.U, cold.U, atol=1e-9 * geom.thrust_max)

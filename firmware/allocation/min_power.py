@@ -308,7 +308,7 @@ def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U, ws, 
                     mus[k] = MU_COLD_MANY[k]
                 count = 1 + len(MU_COLD_MANY)
             mus[count - 1] = MU
-        elif not force_start(b, y, part, rho):
+        elif start == 2 and not force_start(b, y, part, rho):
             break
         ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus[:count], bound, residual_max, U, ws)
         steps += k
