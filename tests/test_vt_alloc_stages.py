@@ -140,7 +140,7 @@ def test_an_interior_point_that_stalls_near_a_degenerate_optimum_is_polished_not
 
 @pytest.mark.parametrize("name", ["vt3", "vt6"])
 def test_a_wrench_one_rotor_makes_alone_is_settled_by_the_closed_form(name):
-    """Every thrust along F with power ||F|| (partition_newton.parallel): vt6 has more rotors than the
+    """Every thrust along F with power ||F|| (cold_starts.parallel): vt6 has more rotors than the
     split's 4 equations, and its least-norm split of such a wrench has negative thrusts -- those rotors
     are now taken out and the split solved again.  Before, vt6's went to Newton: 14 steps at p50 (the
     bench's random set), the slowest kind of its cold wrenches."""

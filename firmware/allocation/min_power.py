@@ -31,8 +31,8 @@ with D_i = dd_i/dg_i and Q = [A_i d_i]), switching a rotor whose rho or h leaves
 one point of a non-unique optimum (a hexacopter hovering has a 2-D face of optimal thrust
 splits) and moves the power by at most mu n / 2.  Warm-started from the previous call's
 (y, partition, rho), two steps suffice in flight; from a cold start first the parallel-thrust
-closed form (:func:`.partition_newton.parallel`), then Newton from the least-squares thrusts
-and, if that fails, from the force direction (:func:`.partition_newton.force_start`), mu first
+closed form (:func:`.cold_starts.parallel`), then Newton from the least-squares thrusts
+and, if that fails, from the force direction (:func:`.cold_starts.force_start`), mu first
 taken larger where faces of optimal splits exist (MU_COLD_MANY).  Accepted only when
 certified: U is formed, moved onto A U = B by the rotors in between, checked against the
 limits to LIMIT_TOL, and the gap power(U) - phi(y) is at most GAP_TOL (relative).
@@ -73,8 +73,8 @@ import numba
 import numpy as np
 
 from . import cone_ipm
-from .partition_newton import (BETWEEN, FULL, LIMIT_TOL, OFF, cold_start, force_start, parallel, partition_newton, phi,
-                               terms, workspace, workspace_size)
+from .cold_starts import cold_start, force_start, parallel
+from .partition_newton import BETWEEN, FULL, LIMIT_TOL, OFF, partition_newton, phi, terms, workspace, workspace_size
 from .small_linalg import all_finite, copy_into, mat_vec, max_abs
 
 MU = 1e-10                      # the power's quadratic tie-break (units of thrust_max)
