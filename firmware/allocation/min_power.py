@@ -159,7 +159,8 @@ class MinPowerSolver:
                   np.einsum("nai,nbi->nab", blocks, blocks),                           # Gm = A_i A_i^T
                   As, np.linalg.pinv(As), _pinv_table(As),
                   np.array([math.tan(cone), math.sin(cone), math.cos(cone)]),
-                  self.A, np.array([self.thrust_max]), self._row, np.zeros(workspace_size(n)), np.zeros(_scratch_size()))
+                  self.A, np.array([self.thrust_max]), self._row,
+                  np.zeros(workspace_size(n)), np.zeros(_scratch_size()))
         #: the problem data in one array (:func:`_unpack`), stage 1's scratch at its end: one argument per
         #: compiled call, not ten
         self._data = np.concatenate([[float(n)]] + [np.ravel(p) for p in pieces])
