@@ -31,8 +31,8 @@ with D_i = dd_i/dg_i and Q = [A_i d_i]), switching a rotor whose rho or h leaves
 one point of a non-unique optimum (a hexacopter hovering has a 2-D face of optimal thrust
 splits) and moves the power by at most mu n / 2.  Warm-started from the previous call's
 (y, partition, rho), two steps suffice in flight; from a cold start first the parallel-thrust
-closed form (:func:`.partition_newton.parallel`), then Newton from the least-squares thrusts
-and, if that fails, from the force direction (:func:`.partition_newton.force_start`), mu first
+closed form (:func:`.cold_starts.parallel`), then Newton from the least-squares thrusts
+and, if that fails, from the force direction (:func:`.cold_starts.force_start`), mu first
 taken larger where faces of optimal splits exist (MU_COLD_MANY).  Accepted only when
 certified: U is formed, moved onto A U = B by the rotors in between, checked against the
 limits to LIMIT_TOL, and the gap power(U) - phi(y) is at most GAP_TOL (relative).
@@ -73,8 +73,8 @@ import numba
 import numpy as np
 
 from . import cone_ipm
-from .partition_newton import (BETWEEN, FULL, LIMIT_TOL, OFF, cold_start, force_start, parallel, partition_newton, phi,
-                               terms)
+from .cold_starts import cold_start, force_start, parallel
+from .partition_newton import BETWEEN, FULL, LIMIT_TOL, OFF, partition_newton, phi, terms, workspace, workspace_size
 from .small_linalg import all_finite, copy_into, mat_vec, max_abs
 
 MU = 1e-10                      # the power's quadratic tie-break (units of thrust_max)
@@ -87,6 +87,11 @@ MU = 1e-10                      # the power's quadratic tie-break (units of thru
 #: feasible wrenches, five seeds: steps p50 11 -> 10, p99 25-36 -> 22-32, failures 7 -> 6 in all)
 MU_COLD_MANY = (1e-3,)
 NEWTON_STEPS_WARM = 5           # stage-1 step bound from a warm start
+#: what a certified result leaves the next call (state[0], out[3]): no warm start, a warm start for
+#: Newton, or that the parallel-thrust closed form made it -- then the next call tries the closed form
+#: first: a hexacopter's hover is on its degenerate face, where the warm Newton step is singular and
+#: failed every call before the closed form settled it (vt6's flight set: 400 of 400 calls)
+NO_WARM, WARM_NEWTON, WARM_PARALLEL = 0, 1, 2
 WARM_RESIDUAL_MAX = 0.05        # a warm start this far off (scaled residual) is not tried
 #: ... from each of the two cold starts (over the continuation).  The second, from the force
 #: direction, settles half of vt3's and 38 of vt6's 61 wrenches (of 1000 random feasible ones,
@@ -154,8 +159,10 @@ class MinPowerSolver:
                   np.einsum("nai,nbi->nab", blocks, blocks),                           # Gm = A_i A_i^T
                   As, np.linalg.pinv(As), _pinv_table(As),
                   np.array([math.tan(cone), math.sin(cone), math.cos(cone)]),
-                  self.A, np.array([self.thrust_max]), self._row)
-        #: the problem data in one array (:func:`_unpack`): one argument per compiled call, not nine
+                  self.A, np.array([self.thrust_max]), self._row,
+                  np.zeros(workspace_size(n)), np.zeros(_scratch_size()))
+        #: the problem data in one array (:func:`_unpack`), stage 1's scratch at its end: one argument per
+        #: compiled call, not ten
         self._data = np.concatenate([[float(n)]] + [np.ravel(p) for p in pieces])
         self.warm_up()
 
@@ -172,7 +179,7 @@ class MinPowerSolver:
         n = self.n
         state = np.zeros(7 + 2 * n)                     # warm, y (6), rho (n), partition (n)
         if warm is not None and warm.dual is not None:
-            state[0] = 1.0
+            state[0] = WARM_NEWTON
             state[1:7], state[7:7 + n], state[7 + n:] = warm.dual, warm.rho, warm.partition
         out = np.empty(5 + 3 * n + 6)                   # stage, steps, saturated, certified, power, U, wrench
         _solve(self._data, B, state, out)
@@ -203,7 +210,13 @@ def _pinv_table(As: np.ndarray) -> np.ndarray:
 @numba.njit(cache=True, error_model="numpy")
 def _sizes(n):
     """The lengths of the pieces packed by :class:`MinPowerSolver` after n."""
-    return 9 * n, 36 * n, 18 * n, 18 * n, (1 << n) * 18 * n, 3, 18 * n, 1, 6
+    return 9 * n, 36 * n, 18 * n, 18 * n, (1 << n) * 18 * n, 3, 18 * n, 1, 6, workspace_size(n), _scratch_size()
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _scratch_size() -> int:
+    """The scaled wrench b (6) and the continuation's mus (1 + len(MU_COLD_MANY))."""
+    return 6 + 1 + len(MU_COLD_MANY)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -218,7 +231,7 @@ def data_size(n) -> int:
 @numba.njit(cache=True, error_model="numpy")
 def _unpack(data):
     """The views of the problem data packed by :class:`MinPowerSolver` (at the start of ``data``):
-    (Mr, Gm, As, pinv_all, pinv_tab, cone, A, thrust_max, row).  Offsets, not a list of views: a
+    (Mr, Gm, As, pinv_all, pinv_tab, cone, A, thrust_max, row, work, scratch).  Offsets, not a list of views: a
     list cost 0.6 us of every call."""
     n = int(data[0])
     s = _sizes(n)
@@ -230,31 +243,34 @@ def _unpack(data):
     o6 = o5 + s[5]
     o7 = o6 + s[6]
     o8 = o7 + s[7]
+    o9 = o8 + s[8]
+    o10 = o9 + s[9]
     return (data[1:o1].reshape(n, 9), data[o1:o2].reshape(n, 6, 6), data[o2:o3].reshape(6, 3 * n),
             data[o3:o4].reshape(3 * n, 6), data[o4:o5].reshape(1 << n, 3 * n, 6), data[o5:o6],
-            data[o6:o7].reshape(6, 3 * n), data[o7], data[o8:o8 + s[8]])
+            data[o6:o7].reshape(6, 3 * n), data[o7], data[o8:o9], data[o9:o10], data[o10:o10 + s[10]])
 
 
 @numba.njit(cache=True, error_model="numpy")
 def _solve(data, B, state, out) -> None:
-    """The three stages for wrench B (N, N m) from state = (warm, y, rho, partition) (used when
-    warm is 1); out = (stage, steps, saturated, certified, power, U (n x 3, N), wrench), state
-    the result's (certified: a stage-1 result, the next warm start); stage 0 if B is not 6
-    finite numbers."""
-    Mr, Gm, As, pinv_all, pinv_tab, cone, A, thrust_max, row = _unpack(data)
+    """The three stages for wrench B (N, N m) from state = (warm, y, rho, partition) (warm one of
+    NO_WARM, WARM_NEWTON, WARM_PARALLEL); out = (stage, steps, saturated, certified, power, U (n x 3,
+    N), wrench), state the result's (certified: a stage-1 result, the next warm start, as the next
+    call's warm); stage 0 if B is not 6 finite numbers."""
+    Mr, Gm, As, pinv_all, pinv_tab, cone, A, thrust_max, row, work, scratch = _unpack(data)
     n = Mr.shape[0]
+    ws = workspace(work, n)
     if B.size != 6 or not all_finite(B):
         out[0] = 0.0
         return
-    b = np.empty(6)
+    b = scratch[:6]
     for k in range(6):
         b[k] = row[k] * B[k]
-    y, rho, part = state[1:7], state[7:7 + n], np.empty(n, np.int64)
+    y, rho, part = state[1:7], state[7:7 + n], ws[13]
     for i in range(n):
         part[i] = int(state[7 + n + i])
     U = out[5:5 + 3 * n].reshape(n, 3)
     stage, steps, saturated, certified = _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho,
-                                                 state[0] == 1.0, U)
+                                                 int(state[0]), U, ws, scratch[6:])
     for i in range(n):
         state[7 + n + i] = part[i]
     power = 0.0
@@ -267,34 +283,43 @@ def _solve(data, B, state, out) -> None:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U):
-    """(stage, steps, saturated, warm start valid) with U in scaled units."""
+def _stages(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, warm, U, ws, mus):
+    """(stage, steps, saturated, what the next call's warm start is: NO_WARM, WARM_NEWTON or
+    WARM_PARALLEL) with U in scaled units, from the warm start ``warm`` (the same codes); ws is stage
+    1's scratch, mus 1 + len(MU_COLD_MANY) of scratch for the continuation."""
     if max_abs(b, 6) < 1e-14:
         U[:, :] = 0.0
-        return 1, 0, False, False
-    steps = 0
-    if warm:
-        ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, np.array([MU]),
-                                 NEWTON_STEPS_WARM, WARM_RESIDUAL_MAX, U)
-        steps += k
-        if ok:
-            return 1, steps, False, True
-    if parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U):
-        return 1, steps, False, True
-    cold_start(pinv_all, b, y, part, rho)
-    mus = np.array([MU]) if Mr.shape[0] == 3 else np.array([MU_COLD_MANY[0], MU])
-    for start in range(2):
-        if start == 1 and not force_start(b, y, part, rho):
+        return 1, 0, False, NO_WARM
+    # the starts in turn -- 0 the warm one, 1 the least-squares thrusts (after the parallel-thrust closed
+    # form), 2 the force direction -- through one call of stage 1: one compiled copy of partition_newton
+    # serves the warm and the cold starts (a call per start compiled one copy a step bound, as a literal
+    # each, and a cold call ran two of them: 7.5 kB more machine code to fetch, where the caches are cold)
+    steps, n = 0, Mr.shape[0]
+    mus[0], count, bound, residual_max = MU, 1, NEWTON_STEPS_WARM, WARM_RESIDUAL_MAX
+    if warm == WARM_PARALLEL and parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U, ws):
+        return 1, steps, False, WARM_PARALLEL
+    for start in range(0 if warm != NO_WARM else 1, 3):
+        if start == 1:
+            if warm != WARM_PARALLEL and parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U, ws):
+                return 1, steps, False, WARM_PARALLEL
+            cold_start(pinv_all, b, y, part, rho, ws)
+            count, bound, residual_max = 1, NEWTON_STEPS_COLD, math.inf
+            if n > 3:
+                for k in range(len(MU_COLD_MANY)):
+                    mus[k] = MU_COLD_MANY[k]
+                count = 1 + len(MU_COLD_MANY)
+            mus[count - 1] = MU
+        elif start == 2 and not force_start(b, y, part, rho):
             break
-        ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, NEWTON_STEPS_COLD, math.inf, U)
+        ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus[:count], bound, residual_max, U, ws)
         steps += k
         if ok:
-            return 1, steps, False, True
-    return _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps)
+            return 1, steps, False, WARM_NEWTON
+    return _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps, ws)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps):
+def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps, ws):
     """Stage 2 (the exact form, stage 1 retried from its iterates as a polish; phi(y) > n
     proves B infeasible), then stage 3 (the exact-penalty form) for what it does not settle."""
     n = Mr.shape[0]
@@ -339,10 +364,10 @@ def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps):
                     for k in range(6):
                         y[k] = -yy[k]
                     ok, k = partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, np.array([MU]),
-                                             POLISH_STEPS, math.inf, U)
+                                             POLISH_STEPS, math.inf, U, ws)
                     steps += k
                     if ok:
-                        return 2, steps + it, False, True
+                        return 2, steps + it, False, WARM_NEWTON
             if it == IPM_ITERATIONS or not cone_ipm.newton_step(As, c, n, 0, cones, x, yy, s, z, rx, ry, rz,
                                                                  gap / cones.shape[0]):
                 break
@@ -366,8 +391,8 @@ def _interior(Mr, Gm, As, pinv_all, pinv_tab, cone, b, y, part, rho, U, steps):
         for k in range(6):
             r[k] -= b[k]
         if max_abs(r, 6) <= LIMIT_TOL * 1e3:
-            return 2, steps, False, False
-    return 3, steps + _degrade(As, cone, b, U), True, False
+            return 2, steps, False, NO_WARM
+    return 3, steps + _degrade(As, cone, b, U), True, NO_WARM
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -25,6 +25,7 @@ on its surface (sin/a) t t^T (t the azimuth direction, a = ||g_ixy||).  A rotor 
 leaves its set switches (a primal-dual active-set method): all such rotors at once, until a
 partition comes back (a cycle), then one per step; a start that stalls is given up
 (CYCLE_WINDOW, STALL_STEPS).  A result is returned only when certified (:func:`certify`).
+The starts without a warm one are in :mod:`.cold_starts`.
 """
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ import math
 import numba
 import numpy as np
 
-from .small_linalg import copy_into, dot, lu_factor, lu_solve, mat_t_vec, mat_vec, max_abs
+from .small_linalg import copy_into, dot, lu_factor, lu_solve, mat_vec, max_abs
 
 OFF, BETWEEN, FULL = 0, 1, 2
 RESIDUAL_TOL = 1e-13            # |Newton residual| (scaled): converged (certified or given up)
@@ -127,13 +128,12 @@ def within_limits(U, c) -> float:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def certify(As, pinv_tab, c, b, y, U, part, h) -> float:
+def certify(As, pinv_tab, c, b, y, U, part, h, r, move) -> float:
     """U moved onto A U = B by the rotors in between (least-norm), in place; its power if it
     then meets the limits and A U = B to LIMIT_TOL and its gap to phi(y) is within GAP_TOL,
-    else -1."""
+    else -1.  r (6) and move (3n) are scratch."""
     n = U.shape[0]
     Uf = U.reshape(3 * n)
-    r, move = np.empty(6), np.empty(3 * n)
     mat_vec(As, Uf, r)
     for k in range(6):
         r[k] -= b[k]
@@ -269,20 +269,49 @@ def _move(part, rho, i) -> None:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps, residual_max, U):
+def workspace_size(n) -> int:
+    """The length of :func:`workspace`'s array for n rotors."""
+    return 2 * (6 + n) + 4 * n + 6 + n + 2 * 6 * n + (6 + n) ** 2 + 6 + 3 * n + n + n + (6 + n) + CYCLE_WINDOW
+
+
+@numba.njit(cache=True, error_model="numpy")
+def workspace(work, n):
+    """Stage 1's scratch arrays as views of ``work`` (float64, :func:`workspace_size` long, kept by the
+    caller from call to call): (F, step, h, inside, side, w, yt, rt, Q, P, K, r, move, part, mid, piv,
+    seen), the last four int64 (their float slots reinterpreted).  Numba allocates every np.empty on the
+    heap: 16-20 allocations a call were 0.3 us of a warm call hot, and touched as many more cache lines
+    where the caches are cold (a 300 Hz loop's, between its other work)."""
+    o = 0
+    F = work[o:o + 6 + n]
+    o += 6 + n
+    step = work[o:o + 6 + n]
+    o += 6 + n
+    h, inside, side, w = work[o:o + n], work[o + n:o + 2 * n], work[o + 2 * n:o + 3 * n], work[o + 3 * n:o + 4 * n]
+    o += 4 * n
+    yt, rt = work[o:o + 6], work[o + 6:o + 6 + n]
+    o += 6 + n
+    Q, P = work[o:o + 6 * n].reshape(n, 6), work[o + 6 * n:o + 12 * n].reshape(n, 6)
+    o += 12 * n
+    K = work[o:o + (6 + n) ** 2].reshape(6 + n, 6 + n)
+    o += (6 + n) ** 2
+    r, move = work[o:o + 6], work[o + 6:o + 6 + 3 * n]
+    o += 6 + 3 * n
+    ints = work[o:].view(np.int64)
+    part, mid, piv, seen = ints[:n], ints[n:2 * n], ints[2 * n:3 * n + 6], ints[3 * n + 6:3 * n + 6 + CYCLE_WINDOW]
+    return F, step, h, inside, side, w, yt, rt, Q, P, K, r, move, part, mid, piv, seen
+
+
+@numba.njit(cache=True, error_model="numpy")
+def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps, residual_max, U, ws):
     """Newton on the partition system for each mu of ``mus`` in turn, from (y, part, rho),
     switching rotors between OFF / BETWEEN / FULL; gives up at once if the start's residual
     exceeds ``residual_max`` (a warm start from an unrelated wrench).  Returns (certified,
     steps); when certified, U (n, 3) is the result and (y, part, rho) its state (the next warm
-    start).  y, part, rho are changed in place either way."""
+    start).  y, part, rho are changed in place either way; ``ws`` is :func:`workspace`'s scratch."""
     n = Mr.shape[0]
-    F, step = np.empty(6 + n), np.empty(6 + n)
-    h, inside, side, w = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    Q, P = np.empty((n, 6)), np.empty((n, 6))
-    mid, piv = np.empty(n, np.int64), np.empty(6 + n, np.int64)
-    K = np.empty((6 + n, 6 + n))
-    yt, rt = np.empty(6), np.empty(n)
-    seen = np.full(CYCLE_WINDOW, -1, np.int64)       # the last partitions' codes (a ring)
+    F, step, h, inside, side, w, yt, rt, Q, P, K, r, move, _, mid, piv, seen = ws
+    for j in range(CYCLE_WINDOW):
+        seen[j] = -1                                     # the last partitions' codes (a ring)
     steps, single, stall, count = 0, False, 0, 0
     for kmu in range(mus.size):
         mu, last = mus[kmu], kmu == mus.size - 1
@@ -304,7 +333,7 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
             size = max_abs(F, 6 + m)
             if not switched and last and size < CERTIFY_FROM:
                 thrusts(Q, part, rho, U)
-                if certify(As, pinv_tab, cone[0], b, y, U, part, h) >= 0.0:
+                if certify(As, pinv_tab, cone[0], b, y, U, part, h, r, move) >= 0.0:
                     return True, steps
             if not switched and size < (RESIDUAL_TOL if last else 1e-6):
                 break
@@ -332,104 +361,3 @@ def partition_newton(Mr, Gm, As, pinv_tab, cone, b, y, part, rho, mus, max_steps
             if stall >= STALL_STEPS:
                 return False, steps
     return False, steps                                   # converged but not certified
-
-
-@numba.njit(cache=True, error_model="numpy")
-def parallel(Mr, As, pinv_tab, cone, b, y, part, rho, U) -> bool:
-    """Every thrust along F, if the torque allows it: then power = ||F||, the triangle
-    inequality's lower bound, so it is optimal, certified by y = (F/||F||, 0) (h_i = 1 for
-    all i).  Catches a wrench one rotor makes alone and a hexacopter's hover face at once.
-    On success U, y, part, rho hold the result and its state."""
-    n = Mr.shape[0]
-    nf = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
-    if nf == 0.0:
-        return False
-    u0, u1, u2 = b[0] / nf, b[1] / nf, b[2] / nf
-    if math.hypot(u0, u1) > cone[0] * u2:
-        return False
-    Mu = np.empty((4, n))
-    for i in range(n):
-        m = Mr[i]
-        for r in range(3):
-            Mu[r, i] = m[3 * r] * u0 + m[3 * r + 1] * u1 + m[3 * r + 2] * u2
-        Mu[3, i] = 1.0
-    rhs = np.empty(4)
-    rhs[0], rhs[1], rhs[2], rhs[3] = b[3], b[4], b[5], nf
-    f = np.empty(n)
-    if not least_squares(Mu, rhs, f):
-        return False
-    for i in range(n):
-        if not -SWITCH_TOL <= f[i] <= 1.0 + SWITCH_TOL:          # NaN fails too
-            return False
-    y[0], y[1], y[2], y[3], y[4], y[5] = u0, u1, u2, 0.0, 0.0, 0.0
-    for i in range(n):
-        fi = min(max(f[i], 0.0), 1.0)
-        part[i], rho[i] = (BETWEEN if fi > 0.0 else OFF), fi
-        U[i, 0], U[i, 1], U[i, 2] = fi * u0, fi * u1, fi * u2
-    h = np.empty(n)
-    terms(Mr, cone, y, h, np.empty((n, 6)), np.empty(n), np.empty((n, 6)), np.empty(n))
-    return certify(As, pinv_tab, cone[0], b, y, U, part, h) >= 0.0
-
-
-@numba.njit(cache=True, error_model="numpy")
-def least_squares(M, rhs, f) -> bool:
-    """f = the least-squares (rows >= columns) or least-norm (rows < columns) solution of
-    M f = rhs by its normal equations; False if they are singular.  Only a candidate: the
-    caller certifies what it makes of it."""
-    rows, cols = M.shape
-    size = min(rows, cols)
-    K, piv, z = np.empty((size, size)), np.empty(size, np.int64), np.empty(size)
-    for a in range(size):
-        for c in range(size):
-            acc = 0.0
-            if rows >= cols:
-                for r in range(rows):
-                    acc += M[r, a] * M[r, c]
-            else:
-                for k in range(cols):
-                    acc += M[a, k] * M[c, k]
-            K[a, c] = acc
-    if rows >= cols:
-        mat_t_vec(M, rhs, z)
-    else:
-        copy_into(z, rhs)
-    if not lu_factor(K, piv, size):
-        return False
-    lu_solve(K, piv, z, size)
-    if rows >= cols:
-        copy_into(f, z)
-    else:
-        mat_t_vec(M, z, f)
-    return True
-
-
-@numba.njit(cache=True, error_model="numpy")
-def cold_start(pinv_all, b, y, part, rho) -> None:
-    """The least-squares thrusts, their directions fitted by A^T y, every rotor in between
-    (full where the least-squares thrust exceeds the limit)."""
-    n = part.size
-    U0, unit = np.empty(3 * n), np.zeros(3 * n)
-    mat_vec(pinv_all, b, U0)
-    for i in range(n):
-        nrm = math.sqrt(U0[3 * i] ** 2 + U0[3 * i + 1] ** 2 + U0[3 * i + 2] ** 2)
-        if nrm > 0.0:
-            for k in range(3):
-                unit[3 * i + k] = U0[3 * i + k] / nrm
-        part[i] = FULL if nrm >= 1.0 else BETWEEN
-        rho[i] = min(nrm, 1.0)
-    mat_t_vec(pinv_all, unit, y)
-
-
-@numba.njit(cache=True, error_model="numpy")
-def force_start(b, y, part, rho) -> bool:
-    """The second cold start: y = (F/||F||, 0) -- the parallel-thrust closed form's dual, h_i = 1
-    for every rotor whose tilt cone holds F -- every rotor in between at rho 0.5; False for a
-    pure torque (F = 0)."""
-    nf = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
-    if nf == 0.0:
-        return False
-    for k in range(3):
-        y[k], y[3 + k] = b[k] / nf, 0.0
-    for i in range(part.size):
-        part[i], rho[i] = BETWEEN, 0.5
-    return True
