@@ -18,9 +18,9 @@ roll/pitch torque is kept first, then thrust, then yaw torque.  Lexicographicall
 3. yaw: tau_pz is scaled by the largest s_z.  For a fixed sideways thrust y of arm alpha
    (the family of solver.py) the arm differences a, b are affine in s_z, so the largest
    feasible s_z at y, phi(y), is closed form (no root finding); s_z = max over y of phi,
-   found on a grid of YAW_GRID points over the stops and the arm reach and refined around
-   the two best grid maxima (one per tilt direction, :meth:`_YawScale._refine`: secant
-   or parabolic steps safeguarded by golden section) to YAW_TOL (relative to the window)
+   found on a grid of hquad_kernels.YAW_GRID points over the stops and the arm reach and refined around
+   the two best grid maxima (one per tilt direction, hquad_kernels._refine: secant
+   or parabolic steps safeguarded by golden section) to hquad_kernels.YAW_TOL (relative to the window)
    in y.  The commands are the solution at that y, at s_z < 1 the only one (to the
    tolerance), hence the optimum of the reduced wrench; where the whole yaw fits after a
    reduction of 1 or 2, the reduced wrench's optimum comes from solver.optimal.
@@ -49,14 +49,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .problem import _TOL_A, _TOL_F, Geometry, Limits, _wrench
-from .solver import _arms, _clamped, _Family, _polys, equal_branch, optimal
+from .hquad_kernels import compile_kernels, yaw_stage
+from .problem import Geometry, Limits, _wrench
+from .solver import _clamped, equal_branch, optimal, problem_array
 
 SCALE_TOL = 1e-3          # thrust fraction s_t: bisection stops when the bracket is this narrow
 THRUST_SOLVES = 3         # at most this many feasibility solves for s_t per call (the cycle budget)
-YAW_GRID = 13             # grid points of phi(y) over the y window of the yaw stage
-YAW_TOL = 1e-3            # the refinement stops when the y bracket is this narrow, relative to the window
-_GOLD = 0.5 * (math.sqrt(5.0) - 1.0)
 
 AXES = ("F_py", "F_pz", "tau_px", "tau_py", "tau_pz")
 
@@ -111,134 +109,6 @@ def _arm_y(sol) -> float:
     return (sol[0] + sol[3]) * math.sin(sol[4])
 
 
-class _YawScale:
-    """phi(y) of the module docstring for the wrench W (yaw zero, feasible) and the yaw target tz."""
-
-    __slots__ = ("fam", "na1", "nb1", "tmin", "tmax", "slack", "ok")
-
-    def __init__(self, W, tz, g: Geometry, lim: Limits):
-        Fy, Fz, tx, ty, _ = W
-        arms = _arms(Fz, tx, g.l2, lim)
-        self.ok = arms is not None
-        P, Q = arms if self.ok else (0.0, 0.0)
-        self.fam = _Family(W, P, Q, g, lim)
-        _, self.na1, self.nb1 = _polys(Fy, P, Q, 0.0, tz, g.l1, g.k)   # the part of N_a, N_b per unit s_z
-        self.tmin, self.tmax, self.slack = lim.thrust_min, lim.thrust_max, _TOL_F * lim.thrust_max
-
-    def parts(self, y) -> tuple[float, float]:
-        """(phi(y), h_a - h_b): the largest s in [0, 1] for which the family point at y is within
-        the limits (-inf: none), and the difference of the two arms' own upper limits on s.
-
-        F = (H +- x)/2 within [tmin, tmax] for both rotors of an arm (H = A or B)  <=>
-        |x| <= R = min(H - 2 tmin, 2 tmax - H), with x = x0 + s x1 the arm difference (a or b):
-        an interval of s per arm, [l_a, h_a] and [l_b, h_b], intersected with [0, 1].
-        """
-        fam = self.fam
-        if not fam.ylo - _TOL_A * (1.0 + abs(y)) <= y <= fam.yhi + _TOL_A * (1.0 + abs(y)):
-            return -math.inf, 0.0
-        d, na, nb, na1, nb1 = fam.delta, fam.na, fam.nb, self.na1, self.nb1
-        D = (d[0] * y + d[1]) * y + d[2]
-        A, Bs = math.hypot(fam.P, y), math.hypot(fam.Q, fam.Fy - y)
-        if abs(D) <= fam.singular * A * Bs:
-            return -math.inf, 0.0
-        slack, tmin, tmax = self.slack, self.tmin, self.tmax
-        Ra = min(A - 2.0 * tmin, 2.0 * tmax - A) + slack
-        Rb = min(Bs - 2.0 * tmin, 2.0 * tmax - Bs) + slack
-        if Ra < 0.0 or Rb < 0.0:
-            return -math.inf, 0.0
-        qa, qb = A / D, Bs / D
-        a0, a1 = qa * (na[0] * y + na[1]), qa * (na1[0] * y + na1[1])
-        b0, b1 = qb * (nb[0] * y + nb[1]), qb * (nb1[0] * y + nb1[1])
-        lo, h = 0.0, []
-        for x0, x1, R in ((a0, a1, Ra), (b0, b1, Rb)):
-            if x1 > 0.0:
-                lo = max(lo, (-R - x0) / x1)
-                h.append((R - x0) / x1)
-            elif x1 < 0.0:
-                lo = max(lo, (R - x0) / x1)
-                h.append((-R - x0) / x1)
-            elif abs(x0) > R:
-                return -math.inf, 0.0
-            else:
-                h.append(math.inf)
-        ha, hb = h
-        hi = min(1.0, ha, hb)
-        return (hi if lo <= hi else -math.inf), (ha - hb if ha < math.inf and hb < math.inf else 0.0)
-
-    def maximise(self, hints) -> tuple[float, float]:
-        """(s_z, y): the largest phi on the grid and at the hints, refined around the two best
-        grid maxima (the two tilt directions) by :meth:`_refine`."""
-        fam, parts = self.fam, self.parts
-        ylo, yhi = fam.ylo, fam.yhi
-        step = (yhi - ylo) / (YAW_GRID - 1)
-        grid = [ylo + i * step for i in range(YAW_GRID)]
-        values = [parts(y) for y in grid]
-        best = max((v[0], y) for v, y in zip(values, grid))
-        for y in hints:
-            best = max(best, (parts(y)[0], y))
-        last = YAW_GRID - 1
-        f = [v[0] for v in values]
-        peaks = sorted(((f[i], i) for i in range(YAW_GRID) if f[i] > -math.inf
-                        and (i == 0 or f[i] >= f[i - 1]) and (i == last or f[i] >= f[i + 1])), reverse=True)
-        tol = YAW_TOL * (yhi - ylo + 1.0)
-        for _, i in peaks[:2]:
-            if 0 < i < last:
-                best = max(best, self._refine(grid[i - 1], grid[i], grid[i + 1],
-                                              values[i - 1], values[i], values[i + 1], tol))
-        return best
-
-    def _refine(self, a, b, c, pa, pb, pc, tol) -> tuple[float, float]:
-        """Maximum of phi in the bracket a < b < c (phi(b) >= phi(a), phi(c)) down to tol in y.
-
-        Model steps: where the active arm differs at a and c (h_a - h_b changes sign), the
-        secant root of h_a - h_b (phi's peak is that crossing); otherwise the vertex of the
-        parabola through the bracket.  A golden-section step is taken where no model applies
-        (an end outside phi's domain), a model step falls outside the bracket or within
-        tol/4 of a bracket point, or the last step shrank the bracket by less than a third
-        (phi also has kinks where neither model holds).  Returns (phi, y) at the best point.
-        """
-        parts, shrink = self.parts, 1.0
-        (fa, da), (fb, db), (fc, dc) = pa, pb, pc
-        while c - a > tol:
-            width, u = c - a, None
-            if fa > -math.inf and fc > -math.inf and shrink > 1.0 / 3.0:
-                if da * dc < 0.0:
-                    (x0, d0), (x1, d1) = ((a, da), (b, db)) if da * db <= 0.0 else ((b, db), (c, dc))
-                    if d1 != d0:
-                        u = x0 - d0 * (x1 - x0) / (d1 - d0)
-                else:
-                    r, q = (b - a) * (fb - fc), (b - c) * (fb - fa)
-                    if r != q:
-                        u = b - ((b - a) * r - (b - c) * q) / (2.0 * (r - q))
-                if u is not None and not (a + 0.25 * tol < u < c - 0.25 * tol and abs(u - b) >= 0.25 * tol):
-                    u = None
-            if u is None:                # golden step into the larger part of the bracket
-                u = b + (1.0 - _GOLD) * (c - b) if c - b >= b - a else b - (1.0 - _GOLD) * (b - a)
-            fu, du = parts(u)
-            if fu >= fb:
-                if u > b:
-                    a, fa, da, b, fb, db = b, fb, db, u, fu, du
-                else:
-                    c, fc, dc, b, fb, db = b, fb, db, u, fu, du
-            elif u > b:
-                c, fc, dc = u, fu, du
-            else:
-                a, fa, da = u, fu, du
-            shrink = 1.0 - (c - a) / width
-        return fb, b
-
-    def solution(self, y, s):
-        """Thrusts and arm angles of the family point at y with yaw scale s (within the limits)."""
-        fam = self.fam
-        d = fam.delta
-        D = (d[0] * y + d[1]) * y + d[2]
-        A, Bs = math.hypot(fam.P, y), math.hypot(fam.Q, fam.Fy - y)
-        a = A * ((fam.na[0] + s * self.na1[0]) * y + fam.na[1] + s * self.na1[1]) / D
-        b = Bs * ((fam.nb[0] + s * self.nb1[0]) * y + fam.nb[1] + s * self.nb1[1]) / D
-        return (0.5 * (A + a), 0.5 * (Bs + b), 0.5 * (Bs - b), 0.5 * (A - a),
-                math.atan2(y, fam.P), math.atan2(fam.Fy - y, fam.Q))
-
-
 class Allocator:
     """Optimal allocation of (4.30) for one vehicle, with limits and degradation.
 
@@ -253,6 +123,7 @@ class Allocator:
             raise ValueError(f"thrust_solves = {thrust_solves!r}: need at least one solve per call")
         self.geometry, self.limits, self.thrust_solves = geometry, limits, thrust_solves
         self._thrust = None          # (lo, hi, y) of the last stage-2 bracket: the warm start
+        compile_kernels(problem_array(geometry, limits))     # before the loop, not in its first saturated cycle
 
     @classmethod
     def from_vehicle(cls, v) -> "Allocator":
@@ -359,15 +230,10 @@ class Allocator:
         return max(hi, 0.0)
 
     def _yaw_scale(self, W_t, tz, sol_t):
-        """(s_z, solution): stage 3 of the module docstring, for W_t (feasible, sol_t) with yaw s_z tz."""
-        g, lim = self.geometry, self.limits
-        ys = _YawScale(W_t, tz, g, lim)
-        s_z, y = ys.maximise([_arm_y(sol_t)]) if ys.ok else (-math.inf, 0.0)
-        if s_z >= 0.0:
-            sol = ys.solution(y, s_z)
-            target = (*W_t[:4], s_z * tz)
-            w = _wrench(*sol[:4], math.cos(sol[4]), math.sin(sol[4]), math.cos(sol[5]), math.sin(sol[5]),
-                        g.l1, g.l2, g.k)
-            if all(abs(wi - bi) <= 1e-9 * (1.0 + abs(bi)) for wi, bi in zip(w, target)):
-                return s_z, (*_clamped(sol, lim), "boundary")
-        return 0.0, sol_t            # round-off at a singular M: keep the yaw-free solution
+        """(s_z, solution): stage 3 of the module docstring, for W_t (feasible, sol_t) with yaw s_z tz: one
+        compiled call, :func:`.hquad_kernels.yaw_stage`."""
+        out = np.empty(7)
+        if yaw_stage(np.array(W_t), tz, _arm_y(sol_t), problem_array(self.geometry, self.limits), out):
+            s_z, *sol = out.tolist()
+            return s_z, (*_clamped(sol, self.limits), "boundary")
+        return 0.0, sol_t            # none, or round-off at a singular M: keep the yaw-free solution

@@ -53,11 +53,13 @@ A feasibility-only solve (need_optimum=False) tries caller hints for y first.
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
-from .problem import _TOL_A, _TOL_F, HALF_PI, Geometry, Limits, _wrench
+from .hquad_kernels import boundary
+from .problem import _TOL_A, _TOL_F, Geometry, Limits
 
 
 # ----------------------------------------------------------------------------- stationary branches
@@ -122,182 +124,6 @@ def mirror_branch(B, l1: float, l2: float, k: float):
 
 
 # ----------------------------------------------------------------------------- boundary search
-def _polys(Fy, P, Q, ty, tz, l1, k):
-    """Delta(y) (quadratic) and N_a(y), N_b(y) (affine) of the module docstring.
-
-    M' = M scaled by (A, B) column-wise: m11 = l1 P + k y, m12 = l1 Q - k (Fy - y),
-    m21 = -(l1 y - k P), m22 = -(l1 (Fy - y) + k Q); a/A = N_a/Delta, b/B = N_b/Delta.
-    Delta = m11 m22 - m12 m21, N_a = tau_py m22 - tau_pz m12, N_b = -tau_py m21 + tau_pz m11.
-    """
-    m11 = (k, l1 * P)
-    m12 = (k, l1 * Q - k * Fy)
-    m21 = (-l1, k * P)
-    m22 = (l1, -(l1 * Fy + k * Q))
-    delta = (m11[0] * m22[0] - m12[0] * m21[0],
-             m11[0] * m22[1] + m11[1] * m22[0] - m12[0] * m21[1] - m12[1] * m21[0],
-             m11[1] * m22[1] - m12[1] * m21[1])
-    na = (ty * m22[0] - tz * m12[0], ty * m22[1] - tz * m12[1])
-    nb = (-ty * m21[0] + tz * m11[0], -ty * m21[1] + tz * m11[1])
-    return delta, na, nb
-
-
-def _quadratic_roots(c2, c1, c0):
-    """Real roots of c2 y^2 + c1 y + c0 (numerically stable form)."""
-    if c2 == 0.0:
-        return (-c0 / c1,) if c1 != 0.0 else ()
-    disc = c1 * c1 - 4.0 * c2 * c0
-    if disc < 0.0:
-        return ()
-    q = -0.5 * (c1 + math.copysign(math.sqrt(disc), c1))
-    return (q / c2, c0 / q) if q != 0.0 else (0.0,)
-
-
-def _square(p):
-    """(p2 y^2 + p1 y + p0)^2, coefficients highest power first."""
-    p2, p1, p0 = p
-    return (p2 * p2, 2.0 * p2 * p1, p1 * p1 + 2.0 * p2 * p0, 2.0 * p1 * p0, p0 * p0)
-
-
-def _sextic(h1, h0, u, e):
-    """(y^2 + h1 y + h0) u(y)^2 - e(y), with u quadratic and e quartic (highest power first)."""
-    q0, q1, q2, q3, q4 = _square(u)
-    return (q0, q1 + h1 * q0, q2 + h1 * q1 + h0 * q0 - e[0], q3 + h1 * q2 + h0 * q1 - e[1],
-            q4 + h1 * q3 + h0 * q2 - e[2], h1 * q4 + h0 * q3 - e[3], h0 * q4 - e[4])
-
-
-_COMPANION = np.broadcast_to(np.eye(6, 6, -1), (4, 6, 6)).copy()   # sub-diagonal ones, one per rotor
-
-
-def _real_roots(polys):
-    """Real roots of the four sextics of :meth:`_Family.roots` (7 coefficients each, highest power
-    first), one list per row, through one batched companion-matrix eigenvalue call (the only
-    numpy call of the solver)."""
-    if any(abs(p[0]) <= 1e-14 * max(map(abs, p)) for p in polys):
-        z = [np.roots(row).tolist() for row in polys]   # leading terms vanish (k = 0)
-    else:
-        comp = _COMPANION.copy()
-        comp[:, 0, :] = [[-x / p[0] for x in p[1:]] for p in polys]
-        z = np.linalg.eigvals(comp).tolist()
-    return [[r.real for r in row if abs(r.imag) <= 1e-7 * (1.0 + abs(r.real))] for row in z]
-
-
-def _pval(p, y):
-    """Value and derivative of a quadratic (c2, c1, c0) at y."""
-    return (p[0] * y + p[1]) * y + p[2], 2.0 * p[0] * y + p[1]
-
-
-class _Family:
-    """The one-parameter family of exact solutions of a wrench, parameterised by y."""
-
-    __slots__ = ("B", "g", "Fy", "P", "Q", "delta", "na", "nb", "u", "lim", "ylo", "yhi", "singular")
-
-    def __init__(self, B, P, Q, g: Geometry, lim: Limits):
-        Fy, _, _, ty, tz = B
-        self.B, self.g, self.Fy, self.P, self.Q, self.lim = B, g, Fy, P, Q, lim
-        self.delta, self.na, self.nb = _polys(Fy, P, Q, ty, tz, g.l1, g.k)
-        # Delta = A B (l1^2 + k^2) sin(alpha - beta - 2 atan(k/l1)): M singular below this
-        self.singular = 1e-9 * (g.l1 * g.l1 + g.k * g.k)
-        d, na, nb = self.delta, self.na, self.nb
-        # u_i = Delta +- N, in rotor order 1, 2, 3, 4
-        self.u = ((d[0], d[1] + na[0], d[2] + na[1]), (d[0], d[1] + nb[0], d[2] + nb[1]),
-                  (d[0], d[1] - nb[0], d[2] - nb[1]), (d[0], d[1] - na[0], d[2] - na[1]))
-        # servo stops: alpha = atan2(y, P), beta = atan2(Fy - y, Q) within [angle_min, angle_max]
-        ylo, yhi = -math.inf, math.inf
-        if lim.angle_min > -HALF_PI + _TOL_A:
-            ylo = max(ylo, P * math.tan(lim.angle_min))
-            yhi = min(yhi, Fy - Q * math.tan(lim.angle_min))
-        if lim.angle_max < HALF_PI - _TOL_A:
-            yhi = min(yhi, P * math.tan(lim.angle_max))
-            ylo = max(ylo, Fy - Q * math.tan(lim.angle_max))
-        # an arm thrust A = hypot(P, y) (B = hypot(Q, Fy - y)) above 2 thrust_max puts a rotor above it
-        reach2 = 4.0 * lim.thrust_max * lim.thrust_max
-        ya, yb = math.sqrt(max(reach2 - P * P, 0.0)), math.sqrt(max(reach2 - Q * Q, 0.0))
-        self.ylo, self.yhi = max(ylo, -ya, Fy - yb), min(yhi, ya, Fy + yb)
-
-    def inside(self, y) -> bool:
-        """y within the servo stops and the arm reach (to the angle tolerance)."""
-        return self.ylo - _TOL_A * (1.0 + abs(y)) <= y <= self.yhi + _TOL_A * (1.0 + abs(y))
-
-    def total(self, y) -> float:
-        """The objective F1+F2+F3+F4 = A + B at y (convex in y)."""
-        return math.hypot(self.P, y) + math.hypot(self.Q, self.Fy - y)
-
-    def point(self, y, use_max=True):
-        """The exact solution at y if it satisfies the limits: (sum, F1..F4, alpha, beta) or None."""
-        d, na, nb = self.delta, self.na, self.nb
-        if not self.inside(y):
-            return None
-        D = (d[0] * y + d[1]) * y + d[2]
-        A, Bs = math.hypot(self.P, y), math.hypot(self.Q, self.Fy - y)
-        if abs(D) <= self.singular * A * Bs:
-            return None
-        ap, bp = (na[0] * y + na[1]) / D, (nb[0] * y + nb[1]) / D
-        F1, F2, F3, F4 = 0.5 * A * (1.0 + ap), 0.5 * Bs * (1.0 + bp), 0.5 * Bs * (1.0 - bp), 0.5 * A * (1.0 - ap)
-        lim = self.lim
-        tol = _TOL_F * lim.thrust_max
-        lo, hi = lim.thrust_min - tol, (lim.thrust_max + tol if use_max else math.inf)
-        if not (lo <= F1 <= hi and lo <= F2 <= hi and lo <= F3 <= hi and lo <= F4 <= hi):
-            return None
-        return (A + Bs, F1, F2, F3, F4, math.atan2(y, self.P), math.atan2(self.Fy - y, self.Q))
-
-    def roots(self, c):
-        """The y within the stops and the reach where some thrust equals c."""
-        inside = self.inside
-        if c == 0.0:
-            return [r for u in self.u for r in _quadratic_roots(*u) if inside(r)]
-        # F_i = c  <=>  g = H u_i - 2 c Delta = 0, squared: H^2 u_i^2 - 4 c^2 Delta^2 = 0 (sextic).
-        # Roots of the squaring with H u_i = -2 c Delta (thrust -c) are dropped; the others
-        # are polished by Newton on g itself (the sextic's own root carries ~1e-11 error).
-        P, Q, Fy, d = self.P, self.Q, self.Fy, self.delta
-        c4 = 4.0 * c * c
-        e = tuple(c4 * x for x in _square(d))
-        rows = [_sextic(0.0, P * P, self.u[0], e), _sextic(-2.0 * Fy, Fy * Fy + Q * Q, self.u[1], e),
-                _sextic(-2.0 * Fy, Fy * Fy + Q * Q, self.u[2], e), _sextic(0.0, P * P, self.u[3], e)]
-        out = []
-        for i, ys in enumerate(_real_roots(rows)):
-            u, on_alpha = self.u[i], i in (0, 3)
-            for y in ys:
-                if not inside(y):
-                    continue
-                for _ in range(2):
-                    side = y if on_alpha else Fy - y
-                    H = math.hypot(P if on_alpha else Q, side)
-                    (uv, du), (dv, dd) = _pval(u, y), _pval(d, y)
-                    if uv * dv <= 0.0 or H == 0.0:
-                        break                # spurious (thrust -c), or at an arm's zero thrust
-                    dH = side / H if on_alpha else -side / H
-                    slope = dH * uv + H * du - 2.0 * c * dd
-                    if slope == 0.0:
-                        break
-                    y -= (H * uv - 2.0 * c * dv) / slope
-                else:
-                    out.append(y)
-        return out
-
-    def best(self, ys, use_max=True, floor=-math.inf):
-        """The feasible candidate with the smallest sum, or None.
-
-        Candidates are tried in the order of their sum (the objective), so the first one that
-        satisfies the limits and the forward model is the answer; those with a sum below
-        floor (a known lower bound of the feasible sums) are skipped.  The forward-model check
-        drops points near a common root of Delta and N, where N/Delta is round-off.
-        """
-        g, B, total = self.g, self.B, self.total
-        cut = floor - 1e-9 * (1.0 + abs(floor)) if floor > -math.inf else -math.inf
-        order = sorted((s, y) for s, y in ((total(y), y) for y in ys if math.isfinite(y)) if s >= cut)
-        tol = 1e-10 * (1.0 + max(abs(x) for x in B))
-        for _, y in order:
-            pt = self.point(y, use_max)
-            if pt is None:
-                continue
-            _, F1, F2, F3, F4, alpha, beta = pt
-            w = _wrench(F1, F2, F3, F4, math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta),
-                        g.l1, g.l2, g.k)
-            if all(abs(wi - bi) <= tol for wi, bi in zip(w, B)):
-                return pt
-        return None
-
-
 def capacity_margin(B, g: Geometry, lim: Limits) -> float:
     """4 thrust_max - |(F_py, F_pz)| - |(tau_py, tau_pz)|/sqrt(l1^2 + k^2): negative means infeasible.
 
@@ -309,49 +135,27 @@ def capacity_margin(B, g: Geometry, lim: Limits) -> float:
     return 4.0 * lim.thrust_max - math.hypot(Fy, Fz) - math.hypot(ty, tz) / g.rho
 
 
-def _arms(Fz, tx, l2, lim: Limits):
-    """P, Q (the vertical thrusts of arms alpha and beta, (4.2)) clipped at zero, or None where a
-    necessary condition fails: P, Q >= 0 (F_pz >= |tau_px|/l2) and P, Q <= 2 thrust_max."""
-    P, Q = 0.5 * (Fz + tx / l2), 0.5 * (Fz - tx / l2)
-    slack = _TOL_F * lim.thrust_max
-    if P < -slack or Q < -slack or max(P, Q) > 2.0 * lim.thrust_max + slack:
-        return None                  # an arm would thrust downwards (beyond the stops) or beyond its reach
-    return max(P, 0.0), max(Q, 0.0)
+@functools.lru_cache(maxsize=16)
+def problem_array(g: Geometry, lim: Limits) -> np.ndarray:
+    """The problem as the compiled kernels take it (:mod:`.hquad_kernels`): [l1, l2, k, rho, thrust_min,
+    thrust_max, angle_min, angle_max] (read-only: one array a (geometry, limits), shared)."""
+    a = np.array((g.l1, g.l2, g.k, g.rho, lim.thrust_min, lim.thrust_max, lim.angle_min, lim.angle_max))
+    a.flags.writeable = False
+    return a
 
 
 def _boundary(Fy, Fz, tx, ty, tz, g: Geometry, lim: Limits, need_optimum: bool = True, hints=()):
     """Optimum of (4.30) when the stationary point is infeasible: (sum, F1..F4, alpha, beta) or None.
 
     With need_optimum=False, any feasible point (cheaper: the y in hints, then the candidates
-    of the relaxed problem are tried before the sextics are solved).
+    of the relaxed problem are tried before the sextics are solved).  One compiled call,
+    :func:`.hquad_kernels.boundary` (the search of the module docstring).
     """
-    if math.hypot(Fy, Fz) + math.hypot(ty, tz) / g.rho > 4.0 * lim.thrust_max * (1.0 + _TOL_F):
-        return None                  # the necessary condition of :func:`capacity_margin`
-    arms = _arms(Fz, tx, g.l2, lim)
-    if arms is None:
-        return None
-    P, Q = arms
-    fam = _Family((Fy, Fz, tx, ty, tz), P, Q, g, lim)
-    if fam.ylo > fam.yhi:
-        return None                  # the servo stops and the arm reach leave no y
-    if not need_optimum and hints:
-        some = fam.best(hints)
-        if some is not None:
-            return some
-    stops = [y for y in (fam.ylo, fam.yhi) if math.isfinite(y)]
-    ystar = [Fy * P / (P + Q) if P + Q > 0.0 else 0.5 * Fy]
-    candidates = ystar + stops + fam.roots(lim.thrust_min)
-    relaxed = fam.best(candidates, use_max=False)
-    if relaxed is None or relaxed[0] > 4.0 * lim.thrust_max * (1.0 + _TOL_F):
-        return None                  # nothing within the lower bounds, or the least sum exceeds 4 thrust_max
-    if max(relaxed[1:5]) <= lim.thrust_max * (1.0 + _TOL_F):
-        return relaxed               # optimal without the upper bound and within it: optimal
-    if not need_optimum:
-        some = fam.best(candidates, floor=relaxed[0])
-        if some is not None:
-            return some
-    # every feasible sum is at least the relaxed optimum's
-    return fam.best(candidates + fam.roots(lim.thrust_max), floor=relaxed[0])
+    out = np.empty(7)
+    if boundary(np.array((Fy, Fz, tx, ty, tz)), problem_array(g, lim), need_optimum, np.array(hints, dtype=float),
+                out):
+        return tuple(out.tolist())
+    return None
 
 
 def _clamped(sol, lim: Limits):
