@@ -38,6 +38,10 @@ test: $(STAMP)
 	@# Two workers, a test file each (its module fixtures and order kept): on 2 cores the suite is
 	@# mostly waiting (processes starting, lockstep hand-offs), and one worker used about one core;
 	@# then the wall-clock tests alone (tests/conftest.py REALTIME_FILES)
+	@# The H-quad allocation's kernels first (~10-20 s cold, ~1 s cached): every H-quad firmware the tests
+	@# start builds its Allocator, which compiles them when the cache is cold (a heartbeat awaited 20 s)
+	@$(PY) -m firmware.allocation --vehicle params/vehicles/hquad.yaml < /dev/null > /dev/null \
+	  || { echo "make test: the H-quad allocation's kernels did not compile" >&2; exit 1; }
 	@$(PY) -m firmware.allocation --vehicle params/vehicles/vt3.yaml --describe > /dev/null & compile=$$!; \
 	  $(PY) -m pytest -q -n $(TEST_JOBS) --dist loadfile -m "not realtime"; status=$$?; \
 	  wait $$compile || { echo "make test: the vector-thrust allocation's kernels did not compile" >&2; exit 1; }; \

@@ -7,7 +7,10 @@
   Maestro frame written, MAVLink telemetry polled), armed, over ``cycles`` cycles: a third hovering,
   the rest on the circle setpoint of 4.5 (roll 32 deg, yaw 10 sin t deg); the run is repeated and each
   cycle's time is its minimum over the repeats (``_raw``: all samples); ``firmware_allocation_us_p50`` /
-  ``_p99``: the allocator's share, timed in one more run.  The inputs are what the
+  ``_p99``: the allocator's share, timed in one more run.  The AHRS rates carry 0.2 rad/s of noise, the
+  loop's stress case (its allocation saturates in about half of the cycles, a third of the hover's);
+  ``firmware_cycle_us_p50_sensor_noise`` / ``_p99_`` / ``_max_``: the same with params/sensors/default.yaml's
+  AHRS noise (0.05 deg, 0.15 deg/s).  The inputs are what the
   devices deliver: an ATTITUDE every cycle, a VFR_HUD at 30 Hz, the ground's ARCFLIGHT_TILT_SETPOINT
   at 120 Hz (one every 2.5 cycles, scheduled by time) with the mocap yaw, heartbeats at 1 Hz.
   Wall-clock times with the garbage collector off, as :func:`firmware.app.run` runs the cycle.
@@ -64,10 +67,13 @@ def circle_setpoint(t: float, mass: float, hover_s: float):
     return mass * GRAVITY * math.sin(phi), mass * GRAVITY * math.cos(phi), eta_d, eta_d_dot, eta_d_ddot
 
 
-def device_inputs(n_cycles: int, mass: float, seed: int = 1) -> list[tuple[bytes, bytes]]:
+def device_inputs(n_cycles: int, mass: float, seed: int = 1, angle_noise: float = math.radians(0.3),
+                  rate_noise: float = 0.2) -> list[tuple[bytes, bytes]]:
     """(fc bytes, radio bytes) arriving in each of ``n_cycles`` 300 Hz cycles; the ground arms in cycle 1.
 
-    The AHRS reports an attitude that tracks the setpoint with 0.3 deg noise and 0.2 rad/s rate noise."""
+    The AHRS reports an attitude that tracks the setpoint with ``angle_noise`` (rad, default 0.3 deg) and
+    ``rate_noise`` (rad/s, default 0.2: the loop's stress case, its hover saturates in ~23 % of the
+    cycles; params/sensors/default.yaml's AHRS has 0.05 deg and 0.15 deg/s) per axis."""
     rng = np.random.default_rng(seed)
     ahrs, ground = AhrsStream(), GroundStream()
     hover_s = n_cycles / LOOP_HZ / 3.0
@@ -75,8 +81,8 @@ def device_inputs(n_cycles: int, mass: float, seed: int = 1) -> list[tuple[bytes
     for k in range(n_cycles):
         t = k / LOOP_HZ
         _, _, eta_d, _, _ = circle_setpoint(t, mass, hover_s)
-        eta = np.array(eta_d) + rng.normal(0.0, math.radians(0.3), 3)
-        fc = ahrs.attitude_eta(t, eta, rng.normal(0.0, 0.2, 3))
+        eta = np.array(eta_d) + rng.normal(0.0, angle_noise, 3)
+        fc = ahrs.attitude_eta(t, eta, rng.normal(0.0, rate_noise, 3))
         if k % round(LOOP_HZ / CLIMB_HZ) == 0:
             fc += ahrs.climb(float(rng.normal(0.0, 0.05)), 1.15)
         if k % round(LOOP_HZ) == 0:
@@ -140,17 +146,25 @@ def _cycle_times_ns(inputs, allocation_ns: list[int] | None = None) -> list[int]
 
 def bench_cycle(cycles: int = 6000, repeats: int = 3) -> dict:
     """The same deterministic run ``repeats`` times; each cycle's time is its minimum over the repeats
-    (what the code costs, without the other processes of a shared machine); ``_raw`` figures use every sample."""
-    inputs = device_inputs(cycles, params.load_vehicle("hquad").mass)
+    (what the code costs, without the other processes of a shared machine); ``_raw`` figures use every sample.
+    ``_sensor_noise``: the same run with the AHRS noise of params/sensors/default.yaml instead of the
+    stress case's (fewer saturated cycles)."""
+    mass = params.load_vehicle("hquad").mass
+    inputs = device_inputs(cycles, mass)
     runs = np.array([_cycle_times_ns(inputs) for _ in range(repeats)])
     p50, p99, mx = _percentiles_us(runs.min(axis=0))
     raw50, raw99, _ = _percentiles_us(runs.ravel())
     allocation: list[int] = []
     _cycle_times_ns(inputs, allocation)
     a50, a99, _ = _percentiles_us(allocation)
+    ahrs = params.load_sensors("default").ahrs
+    quiet = device_inputs(cycles, mass, angle_noise=ahrs.angle_noise, rate_noise=ahrs.rate_noise)
+    q50, q99, qmx = _percentiles_us(np.array([_cycle_times_ns(quiet) for _ in range(repeats)]).min(axis=0))
     return {"firmware_cycle_us_p50": p50, "firmware_cycle_us_p99": p99, "firmware_cycle_us_max": mx,
             "firmware_cycle_us_p50_raw": raw50, "firmware_cycle_us_p99_raw": raw99, "firmware_cycles": cycles,
-            "firmware_allocation_us_p50": a50, "firmware_allocation_us_p99": a99}
+            "firmware_allocation_us_p50": a50, "firmware_allocation_us_p99": a99,
+            "firmware_cycle_us_p50_sensor_noise": q50, "firmware_cycle_us_p99_sensor_noise": q99,
+            "firmware_cycle_us_max_sensor_noise": qmx}
 
 
 class _FedClock(MonotonicClock):

@@ -18,12 +18,14 @@ roll/pitch torque is kept first, then thrust, then yaw torque.  Lexicographicall
 3. yaw: tau_pz is scaled by the largest s_z.  For a fixed sideways thrust y of arm alpha
    (the family of solver.py) the arm differences a, b are affine in s_z, so the largest
    feasible s_z at y, phi(y), is closed form (no root finding); s_z = max over y of phi,
-   found on a grid of hquad_kernels.YAW_GRID points over the stops and the arm reach and refined around
-   the two best grid maxima (one per tilt direction, hquad_kernels._refine: secant
-   or parabolic steps safeguarded by golden section) to hquad_kernels.YAW_TOL (relative to the window)
-   in y.  The commands are the solution at that y, at s_z < 1 the only one (to the
-   tolerance), hence the optimum of the reduced wrench; where the whole yaw fits after a
-   reduction of 1 or 2, the reduced wrench's optimum comes from solver.optimal.
+   found on a grid of YAW_GRID points over the stops and the arm reach and refined around
+   the two best grid maxima (one per tilt direction: secant or parabolic steps safeguarded
+   by golden section) to YAW_TOL (relative to the window) in y.  The commands are the
+   solution at that y, at s_z < 1 the only one (to the tolerance), hence the optimum of the
+   reduced wrench; where the whole yaw fits after a reduction of 1 or 2, the reduced
+   wrench's optimum comes from solver.optimal.  The stage is one compiled call
+   (hquad_kernels.yaw_stage, which holds YAW_GRID and YAW_TOL), as is each boundary search
+   of solver.optimal: the saturated path was most of the 300 Hz cycle's p99 in Python.
 
 The result is always a feasible wrench (every stage returns a solution it has checked).
 Accuracy: s_t is within SCALE_TOL of the largest fraction once the bisection finishes (one

@@ -37,8 +37,9 @@ hypot(P, y) + hypot(Q, F_py - y) is convex in y.
   servo range, the optimum is the feasible y nearest to y* on one side: a point where
   some F_i sits on a bound or an arm on its stop ("boundary").  F_i = 0 is the
   quadratic Delta +- N = 0, solved exactly; F_i = c > 0 is the sextic
-  H^2 (Delta +- N)^2 = 4 c^2 Delta^2 (H = A or B), solved by companion-matrix
-  eigenvalues and polished by Newton on H (Delta +- N) = 2 c Delta; the servo stops and
+  H^2 (Delta +- N)^2 = 4 c^2 Delta^2 (H = A or B), its real roots on the window of y
+  found by a bracketed search (:mod:`.hquad_roots`) and polished by Newton on
+  H (Delta +- N) = 2 c Delta; the servo stops and
   the arm reach A, B <= 2 thrust_max bound y directly.  The candidates are tried in the
   order of their sum and the first one within the limits that the forward model confirms
   is taken: the global optimum of (4.30) over the whole feasible set.  (Excluded: the
@@ -46,10 +47,12 @@ hypot(P, y) + hypot(Q, F_py - y) is convex in y.
   branches.)  The sextics are solved only when the optimum without the upper bound
   violates it, and then candidates below that optimum's sum are skipped.
 
-Cost.  Necessary conditions reject first (P, Q in [0, 2 thrust_max],
-:func:`capacity_margin`); the sextics are the only numpy call (one batched eigenvalue
-call, ~25 us of the ~35-60 us such a solve takes here, against ~5 us for the equal branch).
-A feasibility-only solve (need_optimum=False) tries caller hints for y first.
+Cost.  The stationary branches are closed forms in Python (~5 us); the boundary search is one
+compiled call (:func:`.hquad_kernels.boundary`: the family, its candidates, the sextics, the
+ordered feasibility checks; ~3-10 us, where the Python with numpy's eigenvalues for the sextics
+took ~35-60 us and up to ~150 us).  Necessary conditions reject first (P, Q in [0, 2 thrust_max],
+:func:`capacity_margin`).  A feasibility-only solve (need_optimum=False) tries caller hints for y
+first.
 """
 from __future__ import annotations
 
