@@ -128,8 +128,8 @@ def test_real_roots_of_random_sextics_on_a_window_are_numpys_and_at_least_as_acc
 
 @pytest.mark.parametrize("coef, lo, hi, expected", [
     (np.poly([0.3, 0.3, 1.0 + 1.0j, 1.0 - 1.0j, -0.5, 4.0]), -1.0, 1.0, [-0.5, 0.3]),       # a double root: once
-    (np.polyadd(np.poly([0.3, 0.3]), [1e-18]), -1.0, 1.0, [0.3]),         # a pair 1e-9 off the axis: taken
-    (np.polyadd(np.poly([0.3, 0.3]), [1e-10]), -1.0, 1.0, []),            # 1e-5 off the axis: not
+    ([1.0, 0.0, 1e-18], -1.0, 1.0, [0.0]),                               # a pair 1e-9 off the axis: taken
+    ([1.0, 0.0, 1e-10], -1.0, 1.0, []),                                  # 1e-5 off the axis: not
     ([0.0, 0.0, 1.0, 0.0, -1.0, 0.5, 0.1], -3.0, 3.0, None),              # exact leading zeros: degree 4
     ([0.0, 2.0, -1.0, 0.0, 0.0, 0.0, 0.0], -1.0, 1.0, [0.0, 0.5]),        # roots at 0 (trailing zeros)
     ([0.0] * 7, -1.0, 1.0, []),                                           # p = 0: no roots
