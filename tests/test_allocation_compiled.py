@@ -20,7 +20,7 @@ import pytest
 
 import params
 from firmware.allocation import AXES, Allocator, optimal
-from firmware.allocation import hquad_kernels
+from firmware.allocation import hquad_allocate
 from firmware.allocation.cpython_float import py_hypot
 from firmware.allocation.hquad_roots import real_roots_on
 
@@ -149,5 +149,5 @@ def test_real_roots_of_degenerate_polynomials(coef, lo, hi, expected):
 
 def test_the_kernels_are_compiled_when_the_allocator_is_built_not_in_a_cycle():
     Allocator.from_vehicle(params.load_vehicle("hquad"))
-    for kernel in (hquad_kernels.boundary, hquad_kernels.yaw_stage):
+    for kernel in (hquad_allocate.allocate, hquad_allocate.optimal):
         assert kernel.signatures, kernel

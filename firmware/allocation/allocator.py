@@ -23,9 +23,12 @@ roll/pitch torque is kept first, then thrust, then yaw torque.  Lexicographicall
    by golden section) to YAW_TOL (relative to the window) in y.  The commands are the
    solution at that y, at s_z < 1 the only one (to the tolerance), hence the optimum of the
    reduced wrench; where the whole yaw fits after a reduction of 1 or 2, the reduced
-   wrench's optimum comes from solver.optimal.  The stage is one compiled call
-   (hquad_kernels.yaw_stage, which holds YAW_GRID and YAW_TOL), as is each boundary search
-   of solver.optimal: the saturated path was most of the 300 Hz cycle's p99 in Python.
+   wrench's optimum comes from solver.optimal (hquad_kernels.yaw_stage holds YAW_GRID and
+   YAW_TOL).
+
+Compiled: allocate() is one call of hquad_allocate.allocate (numba), which holds stages 1-3
+and solver.optimal's closed forms and boundary search (hquad_kernels): in Python, the
+saturated path was most of the 300 Hz cycle's p99.
 
 The result is always a feasible wrench (every stage returns a solution it has checked).
 Accuracy: s_t is within SCALE_TOL of the largest fraction once the bisection finishes (one
@@ -51,11 +54,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .hquad_kernels import compile_kernels, yaw_stage
+from .hquad_allocate import BRANCHES, SCALE_TOL, allocate, compile_kernels  # noqa: F401  (SCALE_TOL: named here)
 from .problem import Geometry, Limits, _wrench
-from .solver import _clamped, equal_branch, optimal, problem_array
+from .solver import problem_array
 
-SCALE_TOL = 1e-3          # thrust fraction s_t: bisection stops when the bracket is this narrow
 THRUST_SOLVES = 3         # at most this many feasibility solves for s_t per call (the cycle budget)
 
 AXES = ("F_py", "F_pz", "tau_px", "tau_py", "tau_pz")
@@ -106,11 +108,6 @@ def slew_limit(target: float, previous: float, rate: float, dt: float) -> float:
     return previous + min(max(target - previous, -step), step)
 
 
-def _arm_y(sol) -> float:
-    """The sideways thrust y = (F1 + F4) sin(alpha) of arm alpha of a solution tuple."""
-    return (sol[0] + sol[3]) * math.sin(sol[4])
-
-
 class Allocator:
     """Optimal allocation of (4.30) for one vehicle, with limits and degradation.
 
@@ -118,14 +115,15 @@ class Allocator:
     control loop.
     """
 
-    __slots__ = ("geometry", "limits", "thrust_solves", "_thrust")
+    __slots__ = ("geometry", "limits", "thrust_solves", "_problem", "_thrust")
 
     def __init__(self, geometry: Geometry, limits: Limits, thrust_solves: int = THRUST_SOLVES):
         if thrust_solves < 1:
             raise ValueError(f"thrust_solves = {thrust_solves!r}: need at least one solve per call")
         self.geometry, self.limits, self.thrust_solves = geometry, limits, thrust_solves
-        self._thrust = None          # (lo, hi, y) of the last stage-2 bracket: the warm start
-        compile_kernels(problem_array(geometry, limits))     # before the loop, not in its first saturated cycle
+        self._problem = problem_array(geometry, limits)
+        self._thrust = np.zeros(4)   # [kept, lo, hi, y] of the last stage-2 bracket: the warm start
+        compile_kernels(self._problem)     # before the loop, not in its first saturated cycle
 
     @classmethod
     def from_vehicle(cls, v) -> "Allocator":
@@ -146,96 +144,12 @@ class Allocator:
         """Actuator commands for the body wrench B = [F_py, F_pz, tau_px, tau_py, tau_pz] (N, N m).
 
         The exact optimum of (4.30) when B is feasible; otherwise B degraded in the order of
-        the module docstring.  Raises ValueError for NaN/inf or a malformed B.
+        the module docstring.  Raises ValueError for NaN/inf or a malformed B.  One compiled call
+        (:func:`.hquad_allocate.allocate`).
         """
-        W = _finite_wrench(B)
-        sol = optimal(W, self.geometry, self.limits)
-        if sol is not None:
-            return self._result(sol, False, ())
-        return self._degrade(W)
-
-    def _degrade(self, W) -> Allocation:
-        Fy, Fz, tx, ty, tz = W
-        g, lim = self.geometry, self.limits
-        span = 2.0 * (lim.thrust_max - lim.thrust_min)
-        m = abs(tx) / g.l2 + abs(ty) / g.l1
-        s_rp = 1.0 if m <= span else span / m
-        m *= s_rp
-        fz_anchor = min(max(Fz, 4.0 * lim.thrust_min + m), 4.0 * lim.thrust_max - m)
-        tx, ty = s_rp * tx, s_rp * ty
-        s_t, sol_t = self._thrust_scale(Fy, Fz, fz_anchor, tx, ty, known_infeasible=(s_rp == 1.0 and tz == 0.0))
-        W_t = (s_t * Fy, fz_anchor + s_t * (Fz - fz_anchor), tx, ty, 0.0)
-        s_z, sol = (1.0, sol_t) if tz == 0.0 else self._yaw_scale(W_t, tz, sol_t)
-        if s_z >= 1.0 and tz != 0.0:
-            # the full yaw fits (only after a reduction of roll/pitch or thrust: W itself is
-            # infeasible): the exact optimum of the reduced wrench
-            sol = optimal((*W_t[:4], tz), g, lim) or sol
-        reduced = ((("tau_px", "tau_py") if s_rp < 1.0 and (tx != 0.0 or ty != 0.0) else ())
-                   + (("F_py", "F_pz") if s_t < 1.0 else ())
-                   + (("tau_pz",) if s_z < 1.0 and tz != 0.0 else ()))
-        return self._result(sol, True, reduced)
-
-    def _thrust_scale(self, Fy, Fz, fz_anchor, tx, ty, known_infeasible: bool):
-        """(s_t, solution of the wrench at s_t with zero yaw): stage 2 of the module docstring."""
-        g, lim = self.geometry, self.limits
-        state = self._thrust
-        hint = () if state is None else (state[2],)
-
-        def wrench_at(s):
-            return (s * Fy, fz_anchor + s * (Fz - fz_anchor), tx, ty, 0.0)
-
-        if not known_infeasible:
-            sol = optimal(wrench_at(1.0), g, lim, False, hint)
-            if sol is not None:
-                self._thrust = (1.0, 1.0, _arm_y(sol))
-                return 1.0, sol
-        lo, hi, sol_lo = 0.0, self._thrust_bound(Fy, Fz, fz_anchor, tx, ty), None
-        # probes: the previous cycle's bracket first (two solves restore it for a steady command), then bisection
-        warm = [] if state is None else [state[0], state[1]]
-        budget = self.thrust_solves
-        while budget > 0 and hi - lo > SCALE_TOL:
-            s = warm.pop(0) if warm else 0.5 * (lo + hi)
-            if not lo < s < hi:
-                continue
-            budget -= 1
-            sol = optimal(wrench_at(s), g, lim, False, hint)
-            if sol is None:
-                hi = s
-            else:
-                lo, sol_lo, hint = s, sol, (_arm_y(sol),)
-        if sol_lo is None:
-            lo, sol_lo = 0.0, optimal(wrench_at(0.0), g, lim)     # the anchor: level arms, closed form
-            if sol_lo is None:      # round-off made even the anchor fail: its level-arms closed form
-                F1, F2, F3, F4, alpha = equal_branch(wrench_at(0.0), g.l1, g.l2, g.k)
-                sol_lo = (*_clamped((F1, F2, F3, F4, alpha, alpha), lim), "equal")
-        self._thrust = (lo, hi, _arm_y(sol_lo))
-        return lo, sol_lo
-
-    def _thrust_bound(self, Fy, Fz, fz_anchor, tx, ty) -> float:
-        """Largest s in [0, 1] keeping the necessary conditions P, Q in [0, 2 thrust_max] and
-        solver.capacity_margin >= 0 (|(s F_py, F_pz(s))| + |tau_py|/sqrt(l1^2 + k^2) <= 4 thrust_max).
-
-        Where one holds at the anchor (s = 0), the feasible fractions lie below the first s where
-        it fails.
-        """
-        g, lim = self.geometry, self.limits
-        dz, hi = Fz - fz_anchor, 1.0
-        for c in (fz_anchor + abs(tx) / g.l2, fz_anchor - abs(tx) / g.l2):   # 2 P and 2 Q, in some order
-            for bound in (4.0 * lim.thrust_max, 0.0):
-                if (c + dz - bound) * (c - bound) < 0.0:                      # crosses the bound on [0, 1]
-                    hi = min(hi, (bound - c) / dz)
-        # (s Fy)^2 + (fz_anchor + s dz)^2 = r^2: where the quadratic turns positive on [0, 1]
-        r = 4.0 * lim.thrust_max - abs(ty) / g.rho
-        a2, a1, a0 = Fy * Fy + dz * dz, 2.0 * fz_anchor * dz, fz_anchor * fz_anchor - r * abs(r)
-        if a0 <= 0.0 < a2 + a1 + a0:
-            hi = min(hi, (-a1 + math.sqrt(max(a1 * a1 - 4.0 * a2 * a0, 0.0))) / (2.0 * a2))
-        return max(hi, 0.0)
-
-    def _yaw_scale(self, W_t, tz, sol_t):
-        """(s_z, solution): stage 3 of the module docstring, for W_t (feasible, sol_t) with yaw s_z tz: one
-        compiled call, :func:`.hquad_kernels.yaw_stage`."""
-        out = np.empty(7)
-        if yaw_stage(np.array(W_t), tz, _arm_y(sol_t), problem_array(self.geometry, self.limits), out):
-            s_z, *sol = out.tolist()
-            return s_z, (*_clamped(sol, self.limits), "boundary")
-        return 0.0, sol_t            # none, or round-off at a singular M: keep the yaw-free solution
+        out = np.empty(8)
+        saturated = allocate(np.array(_finite_wrench(B)), self._problem, self._thrust, self.thrust_solves, out)
+        F1, F2, F3, F4, alpha, beta, code, mask = out.tolist()
+        reduced = ((("tau_px", "tau_py") if int(mask) & 4 else ()) + (("F_py", "F_pz") if int(mask) & 1 else ())
+                   + (("tau_pz",) if int(mask) & 16 else ()))
+        return self._result((F1, F2, F3, F4, alpha, beta, BRANCHES[int(code)]), saturated, reduced)

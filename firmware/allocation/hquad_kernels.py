@@ -1,6 +1,6 @@
 """The H-quad allocation's saturated path compiled (numba): solver.py's boundary search and
-allocator.py's yaw stage, each one call from the 300 Hz loop instead of tens of Python calls (they
-were most of the cycle's p99 when a command saturates).  The same arithmetic as the Python they
+allocator.py's yaw stage (called by :mod:`.hquad_allocate`; in Python, with tens of calls each,
+they were most of the 300 Hz cycle's p99 when a command saturates).  The same arithmetic as the Python they
 replaced, in the same order (CPython's hypot, min and max from :mod:`.cpython_float`), so the
 results are the same floats but for the sextics' roots (:mod:`.hquad_roots`, ~1e-12).
 
@@ -387,10 +387,3 @@ def yaw_stage(W, tz, hint, prob, out):
     out[0], out[1], out[2], out[3], out[4], out[5], out[6] = s, F1, F2, F3, F4, alpha, beta
     return True
 
-
-def compile_kernels(prob) -> None:
-    """Compile the kernels (or load them from numba's cache) now, not in the first saturated cycle:
-    call it before a loop starts (:class:`.allocator.Allocator` does)."""
-    out = np.empty(FAMILY_SIZE)
-    boundary(np.zeros(5), prob, True, np.empty(0), out)
-    yaw_stage(np.zeros(5), 0.0, 0.0, prob, out)

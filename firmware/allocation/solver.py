@@ -47,10 +47,10 @@ hypot(P, y) + hypot(Q, F_py - y) is convex in y.
   branches.)  The sextics are solved only when the optimum without the upper bound
   violates it, and then candidates below that optimum's sum are skipped.
 
-Cost.  The stationary branches are closed forms in Python (~5 us); the boundary search is one
-compiled call (:func:`.hquad_kernels.boundary`: the family, its candidates, the sextics, the
-ordered feasibility checks; ~3-10 us, where the Python with numpy's eigenvalues for the sextics
-took ~35-60 us and up to ~150 us).  Necessary conditions reject first (P, Q in [0, 2 thrust_max],
+Cost.  optimal is one compiled call (:func:`.hquad_allocate.optimal`: the closed forms, then
+:func:`.hquad_kernels.boundary`, the family, its candidates, the sextics and the ordered
+feasibility checks; ~6 us for a boundary optimum, where the Python with numpy's eigenvalues for
+the sextics took ~35-60 us and up to ~150 us).  Necessary conditions reject first (P, Q in [0, 2 thrust_max],
 :func:`capacity_margin`).  A feasibility-only solve (need_optimum=False) tries caller hints for y
 first.
 """
@@ -61,8 +61,8 @@ import math
 
 import numpy as np
 
-from .hquad_kernels import boundary
-from .problem import _TOL_A, _TOL_F, Geometry, Limits
+from .hquad_allocate import BRANCHES, equal_branch as _equal_branch, mirror_branch as _mirror_branch, optimal as _optimal
+from .problem import Geometry, Limits
 
 
 # ----------------------------------------------------------------------------- stationary branches
@@ -76,27 +76,11 @@ def equal_branch(B, l1: float, l2: float, k: float):
     With no force at all the arms are level.  None where it does not exist (F_pz < 0,
     F_pz = 0 with a side force, or k = 0 with a yaw demand the equal
     arms cannot make).  The thrusts may be negative: feasibility is the caller's test.
+    Compiled: :func:`.hquad_allocate.equal_branch`.
     """
-    Fy, Fz, tx, ty, tz = B
-    if Fz > 1e-12 * max(1.0, abs(Fy)):   # below that, c = F_pz / T underflows (denormals)
-        T = math.hypot(Fy, Fz)
-        c, s = Fz / T, Fy / T
-    elif Fz == 0.0 and Fy == 0.0:
-        c, s = 1.0, 0.0              # no force: level arms, A = P and B = Q (both zero if feasible)
-    else:
-        return None
-    A = 0.5 * (Fz + tx / l2) / c
-    Bs = 0.5 * (Fz - tx / l2) / c
-    along = ty * s + tz * c          # torque component along the common thrust axis: drag only
-    if k > 0.0:
-        diff = along / k
-    elif abs(along) <= 1e-12 * (abs(ty) + abs(tz) + 1.0):
-        diff = 0.0                   # k = 0: a - b is free; the even split is as good as any
-    else:
-        return None
-    summ = (ty * c - tz * s) / l1
-    a, b = 0.5 * (summ + diff), 0.5 * (summ - diff)
-    return 0.5 * (A + a), 0.5 * (Bs + b), 0.5 * (Bs - b), 0.5 * (A - a), math.atan2(s, c)
+    out = np.empty(5)
+    Fy, Fz, tx, ty, tz = (float(x) for x in B)
+    return tuple(out.tolist()) if _equal_branch(Fy, Fz, tx, ty, tz, float(l1), float(l2), float(k), out) else None
 
 
 def mirror_branch(B, l1: float, l2: float, k: float):
@@ -107,23 +91,11 @@ def mirror_branch(B, l1: float, l2: float, k: float):
     B = -Q/cos(alpha); with u = l1 ca + k sa, v = l1 sa - k ca: a - b = tau_py/u,
     a + b = -tau_pz/v.  beta = pi - alpha lies outside [-pi/2, pi/2] unless
     alpha = pi/2.  None where singular (tau_px ~ 0, u = 0 or v = 0).
+    Compiled: :func:`.hquad_allocate.mirror_branch`.
     """
-    Fy, Fz, tx, ty, tz = B
-    X = tx / l2
-    if abs(X) <= 1e-12 * max(1.0, abs(Fy), abs(Fz)):   # singular; a denormal X would cost its precision
-        return None
-    T = math.hypot(Fy, X)
-    c, s = X / T, Fy / T
-    u, v = l1 * c + k * s, l1 * s - k * c
-    if u == 0.0 or v == 0.0:
-        return None
-    A = 0.5 * (Fz + X) / c
-    Bs = -0.5 * (Fz - X) / c
-    dif, summ = ty / u, -tz / v
-    a, b = 0.5 * (summ + dif), 0.5 * (summ - dif)
-    alpha = math.atan2(Fy, X)
-    beta = math.pi - alpha if alpha >= 0.0 else -math.pi - alpha
-    return 0.5 * (A + a), 0.5 * (Bs + b), 0.5 * (Bs - b), 0.5 * (A - a), alpha, beta
+    out = np.empty(6)
+    Fy, Fz, tx, ty, tz = (float(x) for x in B)
+    return tuple(out.tolist()) if _mirror_branch(Fy, Fz, tx, ty, tz, float(l1), float(l2), float(k), out) else None
 
 
 # ----------------------------------------------------------------------------- boundary search
@@ -147,50 +119,15 @@ def problem_array(g: Geometry, lim: Limits) -> np.ndarray:
     return a
 
 
-def _boundary(Fy, Fz, tx, ty, tz, g: Geometry, lim: Limits, need_optimum: bool = True, hints=()):
-    """Optimum of (4.30) when the stationary point is infeasible: (sum, F1..F4, alpha, beta) or None.
-
-    With need_optimum=False, any feasible point (cheaper: the y in hints, then the candidates
-    of the relaxed problem are tried before the sextics are solved).  One compiled call,
-    :func:`.hquad_kernels.boundary` (the search of the module docstring).
-    """
-    out = np.empty(7)
-    if boundary(np.array((Fy, Fz, tx, ty, tz)), problem_array(g, lim), need_optimum, np.array(hints, dtype=float),
-                out):
-        return tuple(out.tolist())
-    return None
-
-
-def _clamped(sol, lim: Limits):
-    """Snap thrusts and angles that round-off put just past a bound onto it."""
-    F1, F2, F3, F4, alpha, beta = sol
-    lo, hi = lim.thrust_min, lim.thrust_max
-    return (min(max(F1, lo), hi), min(max(F2, lo), hi), min(max(F3, lo), hi), min(max(F4, lo), hi),
-            min(max(alpha, lim.angle_min), lim.angle_max), min(max(beta, lim.angle_min), lim.angle_max))
-
-
 def optimal(B, g: Geometry, lim: Limits, need_optimum: bool = True, hints=()):
     """Exact optimum of (4.30) for the wrench B, or None when B is outside the feasible set.
 
     Returns (F1, F2, F3, F4, alpha, beta, branch).  B must hold finite floats.  With
     need_optimum=False: some feasible solution, found faster (feasibility tests); hints are
     sideways thrusts y = A sin(alpha) of arm alpha to try first (e.g. a nearby wrench's).
+    One compiled call (:func:`.hquad_allocate.optimal`): the branches' closed forms, then the
+    boundary search; thrusts and angles that round-off put just past a bound are snapped onto it.
     """
-    Fy, Fz, tx, ty, tz = B
-    l1, l2, k = g.l1, g.l2, g.k
-    lo, hi = lim.thrust_min - _TOL_F * lim.thrust_max, lim.thrust_max * (1.0 + _TOL_F)
-    eq = equal_branch(B, l1, l2, k)
-    if eq is not None:
-        F1, F2, F3, F4, alpha = eq
-        if (lo <= F1 <= hi and lo <= F2 <= hi and lo <= F3 <= hi and lo <= F4 <= hi
-                and lim.angle_min - _TOL_A <= alpha <= lim.angle_max + _TOL_A):
-            return (*_clamped((F1, F2, F3, F4, alpha, alpha), lim), "equal")
-    mi = mirror_branch(B, l1, l2, k)
-    mirror_ok = (mi is not None and all(lo <= f <= hi for f in mi[:4])
-                 and all(lim.angle_min - _TOL_A <= x <= lim.angle_max + _TOL_A for x in mi[4:]))
-    bd = _boundary(Fy, Fz, tx, ty, tz, g, lim, need_optimum, hints)
-    if mirror_ok and (bd is None or sum(mi[:4]) <= bd[0]):
-        return (*_clamped(mi, lim), "mirror")
-    if bd is None:
-        return None
-    return (*_clamped(bd[1:], lim), "boundary")
+    out = np.empty(6)
+    code = _optimal(np.array(B, dtype=float), problem_array(g, lim), need_optimum, np.array(hints, dtype=float), out)
+    return None if code < 0 else (*out.tolist(), BRANCHES[code])
