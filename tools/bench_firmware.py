@@ -8,9 +8,9 @@
   the rest on the circle setpoint of 4.5 (roll 32 deg, yaw 10 sin t deg); the run is repeated and each
   cycle's time is its minimum over the repeats (``_raw``: all samples); ``firmware_allocation_us_p50`` /
   ``_p99``: the allocator's share, timed in one more run.  The AHRS rates carry 0.2 rad/s of noise, the
-  loop's stress case (its allocation saturates in about half of the cycles, a third of the hover's);
+  loop's stress case (its allocation saturates in 47 % of the cycles, 23 % of the hover's);
   ``firmware_cycle_us_p50_sensor_noise`` / ``_p99_`` / ``_max_``: the same with params/sensors/default.yaml's
-  AHRS noise (0.05 deg, 0.15 deg/s).  The inputs are what the
+  AHRS noise (0.05 deg, 0.15 deg/s: 9.5 % of the cycles saturate, none in the hover).  The inputs are what the
   devices deliver: an ATTITUDE every cycle, a VFR_HUD at 30 Hz, the ground's ARCFLIGHT_TILT_SETPOINT
   at 120 Hz (one every 2.5 cycles, scheduled by time) with the mocap yaw, heartbeats at 1 Hz.
   Wall-clock times with the garbage collector off, as :func:`firmware.app.run` runs the cycle.
