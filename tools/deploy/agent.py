@@ -34,6 +34,18 @@ EXIT_OK, EXIT_INSTALL, EXIT_CHECK, EXIT_NOT_UP, EXIT_ROLLBACK, EXIT_TARGET = 0, 
 UNIT = "arcflight-firmware.service"
 START_S = 60.0
 """How long a unit may take to pass its ExecStartPre self-check and start (imports are slow on a Pi)."""
+COMPILE_S = 900.0
+"""How long compiling the allocation's kernels may take on the target (about 20 s of CPU on the dev machine)."""
+_COMPILE = ("import sys, params\n"
+            "from firmware.family import family\n"
+            "v = params.load_vehicle(sys.argv[1])\n"
+            "if family(v) == 'hquad':\n"
+            "    from firmware.allocation import Allocator\n"
+            "    Allocator.from_vehicle(v)\n"
+            "elif family(v) == 'vector_thrust':\n"
+            "    from firmware.allocation.vector_thrust import VectorThrustAllocator\n"
+            "    VectorThrustAllocator.from_vehicle(v)\n")
+"""Build the vehicle's allocator once: its constructor compiles the numba kernels into the release's cache."""
 
 
 class Failure(Exception):
@@ -184,6 +196,17 @@ class Deployment:
                   "from params.mavlink_dialect import dialect; dialect()"], env=env)
         if r.returncode != 0:
             raise Failure(EXIT_INSTALL, f"generating the MAVLink dialect failed: {_tail(r.stderr)}")
+        # numba compiles the allocation's kernels on their first use and caches them beside the
+        # sources; the bundle carries no cache, so without this step the self-check below, then the
+        # unit's first start (TimeoutStartSec), would each wait on a compilation of minutes on a Pi
+        vehicle = self.fw_args[self.fw_args.index("--vehicle") + 1] if "--vehicle" in self.fw_args else "hquad"
+        step(f"compiling the {vehicle} allocation's kernels (numba, once a release)")
+        try:
+            r = _run([str(rel / "venv" / "bin" / "python"), "-c", _COMPILE, vehicle], env=env, timeout=COMPILE_S)
+        except subprocess.TimeoutExpired:
+            raise Failure(EXIT_INSTALL, f"compiling the allocation's kernels took over {COMPILE_S:.0f} s") from None
+        if r.returncode != 0:
+            raise Failure(EXIT_INSTALL, f"compiling the allocation's kernels failed: {_tail(r.stderr)}")
 
     def check(self, rel: Path) -> None:
         step(f"self-check: python -m firmware --check {' '.join(self.fw_args)}")
