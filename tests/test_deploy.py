@@ -144,6 +144,7 @@ def test_deploy_rollback_refusals(sshd, devices, tmp_path):
         r, _ = _deploy(sshd, target, devices, "--rt-priority", "21", source=_broken_source(tmp_path))
         assert r.returncode == 1, r.stdout + r.stderr
         assert "injected fault" in r.stdout and f"rolled back to {v1}, which is running" in r.stdout
+        assert "the running release's compiled kernels copied in" in r.stdout     # not compiled again
         after = _running(target)
         assert after is not None and after[1] == v1
         assert os.sched_getparam(after[0]).sched_priority == 20

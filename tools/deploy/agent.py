@@ -200,6 +200,9 @@ class Deployment:
         # sources; the bundle carries no cache, so without this step the self-check below, then the
         # unit's first start (TimeoutStartSec), would each wait on a compilation of minutes on a Pi
         vehicle = self.fw_args[self.fw_args.index("--vehicle") + 1] if "--vehicle" in self.fw_args else "hquad"
+        if self._reuse_kernels(rel):
+            step("the running release's compiled kernels copied in: numba takes them where firmware/allocation "
+                 "is unchanged (its cache is stamped with the package's sources)")
         step(f"compiling the {vehicle} allocation's kernels (numba, once a release)")
         try:
             r = _run([str(rel / "venv" / "bin" / "python"), "-c", _COMPILE, vehicle], env=env, timeout=COMPILE_S)
@@ -207,6 +210,21 @@ class Deployment:
             raise Failure(EXIT_INSTALL, f"compiling the allocation's kernels took over {COMPILE_S:.0f} s") from None
         if r.returncode != 0:
             raise Failure(EXIT_INSTALL, f"compiling the allocation's kernels failed: {_tail(r.stderr)}")
+
+    def _reuse_kernels(self, rel: Path) -> bool:
+        """Copy the active release's numba cache of firmware/allocation into ``rel``; True if there was one.
+        A kernel whose package stamp differs is compiled again, so a stale copy costs nothing but the copy."""
+        old = sorted(self.current.glob("venv/lib/python*/site-packages/firmware/allocation/__pycache__"))
+        new = sorted(rel.glob("venv/lib/python*/site-packages/firmware/allocation"))
+        if not old or not new:
+            return False
+        cached = [f for f in old[-1].iterdir() if f.suffix in (".nbi", ".nbc")]
+        if not cached:
+            return False
+        (new[-1] / "__pycache__").mkdir(exist_ok=True)
+        for f in cached:
+            shutil.copy2(f, new[-1] / "__pycache__" / f.name)
+        return True
 
     def check(self, rel: Path) -> None:
         step(f"self-check: python -m firmware --check {' '.join(self.fw_args)}")
