@@ -62,3 +62,15 @@ def parts(vehicle, gains_name: str | None = None) -> FamilyParts:
                            lambda port, v, with_manipulator=False: QuadMaestroActuators(port, v))
     raise ParamError(f"vehicle '{vehicle.name}': family '{fam}' does not fly with this firmware "
                      f"(hquad, vector_thrust and quad do)")
+
+
+def compile_allocation(vehicle) -> None:
+    """Build ``vehicle``'s allocator once, so that numba compiles its kernels into the cache beside the
+    sources (an install step: tools/deploy/agent.py); the quad's mixer has nothing compiled."""
+    fam = family(vehicle)
+    if fam == "hquad":
+        from .allocation import Allocator
+        Allocator.from_vehicle(vehicle)
+    elif fam == "vector_thrust":
+        from .allocation.vector_thrust import VectorThrustAllocator
+        VectorThrustAllocator.from_vehicle(vehicle)

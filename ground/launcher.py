@@ -33,8 +33,8 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
-from params.loopback import free_tcp_port
 from params.faults import add_fault_options, check_faults, check_radio_loss, write_radio_loss_links
+from params.loopback import free_tcp_port
 from params.signing_key import SigningKeyError, create_key, load_key
 
 from .experiments import scenario_vehicle

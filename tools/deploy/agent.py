@@ -36,16 +36,8 @@ START_S = 60.0
 """How long a unit may take to pass its ExecStartPre self-check and start (imports are slow on a Pi)."""
 COMPILE_S = 900.0
 """How long compiling the allocation's kernels may take on the target (about 20 s of CPU on the dev machine)."""
-_COMPILE = ("import sys, params\n"
-            "from firmware.family import family\n"
-            "v = params.load_vehicle(sys.argv[1])\n"
-            "if family(v) == 'hquad':\n"
-            "    from firmware.allocation import Allocator\n"
-            "    Allocator.from_vehicle(v)\n"
-            "elif family(v) == 'vector_thrust':\n"
-            "    from firmware.allocation.vector_thrust import VectorThrustAllocator\n"
-            "    VectorThrustAllocator.from_vehicle(v)\n")
-"""Build the vehicle's allocator once: its constructor compiles the numba kernels into the release's cache."""
+_COMPILE = "import sys, params\nfrom firmware.family import compile_allocation\ncompile_allocation(params.load_vehicle(sys.argv[1]))\n"
+"""The install step that compiles the vehicle's allocation kernels into the release (firmware.family)."""
 
 
 class Failure(Exception):
